@@ -84,9 +84,10 @@ def shape_errors(
     Parameters
     ----------
     predicted : (n+1, 3) float, mm, base first
-    reference : (m, 3) float, mm, base first, in the same base frame. If ``m != n+1``
-        (or its joints sit at other arc lengths) it is resampled at the predicted
-        shape's joint arc lengths.
+    reference : (m, 3) float, mm, base first, in the same base frame. With ``m == n+1``
+        its rows are taken as its own joints (joint k of each wire sits at the same arc
+        length along that wire); otherwise it is resampled by its own arc length at the
+        predicted shape's joint arc lengths.
     plane_normal : (3,) float, optional
         Measure errors in the plane perpendicular to this vector (the paper's
         photographs), instead of in 3D.
@@ -97,9 +98,8 @@ def shape_errors(
     """
     pred = check_points("predicted", predicted)
     ref = check_points("reference", reference)
-    s_pred = arc_length(pred)
-    if ref.shape != pred.shape or not np.allclose(arc_length(ref), s_pred, atol=1e-9):
-        ref = resample_at_arc_length(ref, s_pred)
+    if ref.shape != pred.shape:
+        ref = resample_at_arc_length(ref, arc_length(pred))
     diff = pred[1:] - ref[1:]
     if plane_normal is not None:
         diff = project_to_plane(diff, plane_normal)
