@@ -1,0 +1,152 @@
+"""Figures of one plan, from plain arrays (matplotlib imported lazily, Agg, PNG files).
+
+Never imported by the core math. Every function takes arrays in mm and a path and
+returns the path it wrote.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+_VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | Path) -> Path:
+    import io
+
+    from .fileio import write_atomic
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=130, bbox_inches="tight")
+    _pyplot().close(fig)
+    return write_atomic(path, buf.getvalue())
+
+
+def plot_vessel_placement(
+    path_points: np.ndarray,
+    window_points: np.ndarray,
+    tip_points: np.ndarray,
+    out_png: str | Path,
+    *,
+    network_lines: list[np.ndarray] | None = None,
+    axis_labels: tuple[str, str, str] = ("x (R)", "y (A)", "z (S)"),
+    title: str = "",
+) -> Path:
+    """Vessel path, target window and the planned tip placed on it, in three views.
+
+    Parameters
+    ----------
+    path_points : (p, 3) float, mm, patient coordinates, the named path
+    window_points : (w, 3) float, mm, the target window on it
+    tip_points : (n+1, 3) float, mm, the planned tip in patient coordinates
+    network_lines : list of (q, 3) float, mm, optional other centerlines for context
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
+    for ax, (_, _, i, j) in zip(axes, _VIEWS, strict=True):
+        for line in network_lines or []:
+            ax.plot(line[:, i], line[:, j], color="0.8", lw=1, zorder=1)
+        ax.plot(path_points[:, i], path_points[:, j], color="tab:blue", lw=1.5,
+                label="vessel path", zorder=2)
+        ax.plot(window_points[:, i], window_points[:, j], color="tab:orange", lw=5, alpha=0.6,
+                label="target window", zorder=3)
+        ax.plot(tip_points[:, i], tip_points[:, j], "-o", color="tab:red", ms=3, lw=1.5,
+                label="planned tip", zorder=4)
+        ax.plot(*tip_points[0, [i, j]], "ks", ms=6, label="tip base (shaft)", zorder=5)
+        ax.set_xlabel(f"{axis_labels[i]} [mm]")
+        ax.set_ylabel(f"{axis_labels[j]} [mm]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle(title or "Vessel path, target window and planned tip (patient coordinates)")
+    return _save(fig, out_png)
+
+
+def plot_target_vs_plan(
+    target_points: np.ndarray,
+    predicted_points: np.ndarray,
+    per_point_errors: np.ndarray,
+    out_png: str | Path,
+    *,
+    title: str = "",
+) -> Path:
+    """Target and planned tip in the base frame, three views, joints coloured by error.
+
+    Parameters
+    ----------
+    target_points, predicted_points : (n+1, 3) float, mm, base frame, base first
+    per_point_errors : (n,) float, mm, joints base to tip (base left out)
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
+    err = np.asarray(per_point_errors, dtype=float)
+    vmax = max(float(err.max()), 1e-6)
+    for ax, (a, b, i, j) in zip(axes, _VIEWS, strict=True):
+        ax.plot(target_points[:, i], target_points[:, j], "-", color="0.3", lw=2,
+                label="target")
+        ax.plot(predicted_points[:, i], predicted_points[:, j], "--", color="tab:blue", lw=1.5,
+                label="planned (model)")
+        for k in range(1, target_points.shape[0]):
+            ax.plot([target_points[k, i], predicted_points[k, i]],
+                    [target_points[k, j], predicted_points[k, j]], color="tab:red", lw=1)
+        sc = ax.scatter(predicted_points[1:, i], predicted_points[1:, j], c=err, cmap="viridis",
+                        vmin=0, vmax=vmax, s=22, zorder=3)
+        ax.plot(0, 0, "ks", ms=5)
+        ax.set_xlabel(f"{a} [mm]")
+        ax.set_ylabel(f"{b} [mm]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    fig.colorbar(sc, ax=axes, shrink=0.8, label="per-point error [mm]")
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle(title or "Target vs planned tip (base frame; red: per-point error)")
+    return _save(fig, out_png)
+
+
+def plot_error_along_wire(
+    per_point_errors: np.ndarray,
+    joint_arc_lengths_mm: np.ndarray,
+    shapeable_length_mm: float,
+    out_png: str | Path,
+    *,
+    title: str = "",
+) -> Path:
+    """Per-point error along the wire in mm and in % of the shapeable length.
+
+    Parameters
+    ----------
+    per_point_errors : (n,) float, mm, joints base to tip
+    joint_arc_lengths_mm : (n,) float, mm, arc length of each joint from the base
+    shapeable_length_mm : float, mm
+    """
+    plt = _pyplot()
+    err = np.asarray(per_point_errors, dtype=float)
+    s = np.asarray(joint_arc_lengths_mm, dtype=float)
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    n = err.size
+    labels = [str(k) for k in range(n, 0, -1)]  # joint p_n ... p_1
+    ax.bar(s, err, width=0.6 * (s[1] - s[0] if n > 1 else 1.0), color="tab:blue")
+    ax.set_xlabel("arc length from the base [mm]   (joint k above each bar)")
+    ax.set_ylabel("per-point error [mm]")
+    for x, e, lab in zip(s, err, labels, strict=True):
+        ax.annotate(lab, (x, e), textcoords="offset points", xytext=(0, 3), ha="center",
+                    fontsize=7)
+    sec = ax.secondary_yaxis("right", functions=(lambda e: 100 * e / shapeable_length_mm,
+                                                  lambda p: p * shapeable_length_mm / 100))
+    sec.set_ylabel("% of shapeable length")
+    rms = float(np.sqrt(np.mean(err**2)))
+    ax.axhline(rms, color="tab:red", ls="--", lw=1, label=f"RMS {rms:.3f} mm")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_title(title or "Segment-wise error along the wire")
+    return _save(fig, out_png)
