@@ -32,6 +32,7 @@ from ._reference import (
     ErrorTable,
     paper_table_i,
 )
+from ._report import format_fit, format_table_i
 from ._simulate import (
     ShapeStats,
     ShapeTask,
@@ -75,6 +76,8 @@ __all__ = [
     "collect",
     "execute_batch",
     "fit_execution_noise",
+    "format_fit",
+    "format_table_i",
     "joint_errors",
     "make_tasks",
     "paper_table_i",

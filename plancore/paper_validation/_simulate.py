@@ -271,6 +271,19 @@ class SimulatedTable:
     def expected_rms(self) -> dict[str, float]:
         return {s: st.expected("rms") for s, st in self.stats.items()}
 
+    def percentiles_of(self, target: ErrorTable) -> dict[str, float]:
+        """Share of simulated wires at or below each of the target's numbers.
+
+        Near 0 or 1 means the target's single wire would be an unusual draw of this
+        model; keys are ``"<shape>.<stat>"``.
+        """
+        out = {}
+        for shape, row in target.rows.items():
+            if shape in self.stats:
+                for stat, value in zip(("min", "max", "mean"), row, strict=True):
+                    out[f"{shape}.{stat}"] = self.stats[shape].fraction_at_most(stat, value)
+        return out
+
     def ordering(self) -> dict[str, Any]:
         """Does the table show the paper's ordering (C lowest mean and max, S highest max)?
 
