@@ -1,0 +1,507 @@
+"""The inverse planner: relaxed NLP, rounding to the hardware, exact mode, result.
+
+Pipeline of :meth:`Planner.plan` (units mm, rad):
+
+1. prepare the target (:mod:`._target`): resample onto n + 1 joints, base frame;
+2. relaxed NLP (:mod:`._nlp`) from several seeded starts, the first the analytic LRA
+   conversion of the target (:mod:`._lra`); for ``align="rigid"`` alternated with a
+   Kabsch fit of the target onto the predicted shape;
+3. rounding (:mod:`._rounding`): candidates, multi-start roll polish, local search;
+   optionally the exact mode (:mod:`._exact`); for ``align="rigid"`` the rigid fit is
+   alternated with the roll polish once more;
+4. rolls onto the hardware grid with the global roll (gauge) continuous;
+5. a re-solve of the relaxed NLP from the final plan, so that the reported relaxed
+   optimum never exceeds the plan's objective.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._errors import InvalidValueError, check_int, fail
+from ..kinematics import (
+    bend_vectors_to_commands,
+    commands_to_bend_vectors,
+    forward_points,
+    forward_points_bend_vectors,
+)
+from ..metrics import ShapeErrors
+from ..types import Calibration, CommandSequence, HardwareLimits, Wire
+from ._align import Alignment, kabsch, rz
+from ._exact import EXACT_MAX_SEGMENTS, exact_search
+from ._kernels import kernels_for
+from ._lra import lra_bend_vectors
+from ._nlp import NlpOptions, RelaxedSolution, relaxed_nlp
+from ._polish import polish_rolls
+from ._result import PlanResult, SolverStats
+from ._rounding import (
+    Candidate,
+    Problem,
+    box_candidates,
+    fill_undefined_rolls,
+    local_search,
+    naive_counts,
+    polish_many,
+    snap_to_grid,
+    sum_up_counts,
+)
+from ._target import PreparedTarget, prepare_target, rotation_to_z
+
+ALIGN_MODES = ("base", "rigid")
+# a relaxed start this good (mm^2, RMS 1e-9 mm) is an exact fit: skip the other starts
+_EXACT_FIT_COST = 1e-18
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Tuning of the planner (defaults are the benchmarked ones).
+
+    Attributes
+    ----------
+    relaxed_starts : int
+        IPOPT starts: the LRA conversion, then a jittered LRA, then random ones.
+    polish_starts : int
+        Starts per roll polish: the given rolls and jittered copies.
+    roll_jitter_rad : float, rad
+        Standard deviation of the roll jitter of the extra starts.
+    screen_free : int
+        Ambiguous counts that take both floor and ceil in the screened box.
+    screen_keep : int
+        Box candidates kept for polishing.
+    local_search_from : int
+        Best distinct candidates the local search starts from.
+    max_moves : int
+        Local search moves per start.
+    exact_starts : int
+        Roll polish starts per count vector in exact mode.
+    free_gauge : bool
+        Keep the global roll about the shaft free (model.md); False makes the rolls
+        absolute in the target's frame.
+    rigid_rounds : int
+        Alternations of NLP / polish and rigid fit for ``align="rigid"``.
+    nlp : NlpOptions
+    """
+
+    relaxed_starts: int = 3
+    polish_starts: int = 3
+    roll_jitter_rad: float = 0.3
+    screen_free: int = 8
+    screen_keep: int = 6
+    local_search_from: int = 2
+    max_moves: int = 30
+    exact_starts: int = 3
+    free_gauge: bool = True
+    rigid_rounds: int = 30
+    nlp: NlpOptions = field(default_factory=NlpOptions)
+
+    def __post_init__(self) -> None:
+        for name in ("relaxed_starts", "polish_starts", "screen_keep", "local_search_from",
+                     "exact_starts", "rigid_rounds"):
+            check_int(f"options.{name}", getattr(self, name), low=1)
+        check_int("options.screen_free", self.screen_free, low=0, high=16)
+        check_int("options.max_moves", self.max_moves, low=0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class _Counter:
+    """Accumulates IPOPT statistics across solves."""
+
+    def __init__(self) -> None:
+        self.solves = 0
+        self.iterations = 0
+
+    def add(self, sol: RelaxedSolution) -> RelaxedSolution:
+        self.solves += 1
+        self.iterations += sol.iterations
+        return sol
+
+
+class Planner:
+    """Reusable inverse planner for one calibration and hardware.
+
+    The compiled NLP and kernels are shared by every planner (cached per n and
+    options), so creating planners is cheap and the first plan of a given n pays the
+    build once.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        Bend per pinch.
+    limits : HardwareLimits
+        Max pinches M, roll grid, feed range.
+    options : PlannerOptions, optional
+    """
+
+    def __init__(self, calibration: Calibration, limits: HardwareLimits | None = None,
+                 options: PlannerOptions | None = None) -> None:
+        if not isinstance(calibration, Calibration):
+            raise InvalidValueError("calibration: expected a plancore.Calibration")
+        self.calibration = calibration
+        self.limits = HardwareLimits() if limits is None else limits
+        self.options = PlannerOptions() if options is None else options
+
+    # ------------------------------------------------------------------ public API --
+    def plan(self, target_points_mm: Any, *, segment_length_mm: float | None = None,
+             wire: Wire | None = None, align: str = "base",
+             shaft_direction: np.ndarray | None = None, exact: bool = False,
+             rng: np.random.Generator | None = None,
+             provenance: dict[str, Any] | None = None) -> PlanResult:
+        """Plan the commands whose predicted shape is closest to a target.
+
+        Parameters
+        ----------
+        target_points_mm : (m, 3) array_like, mm
+            Target centerline, base (proximal) first.
+        segment_length_mm : float, mm, optional
+            Nominal segment length l (default: the wire's, else 2.0 mm).
+        wire : Wire, optional
+            Tip length, diameter and name (default: :class:`plancore.Wire`'s).
+        align : {"base", "rigid"}
+            ``"base"``: the target is in the base frame (first point = base, shaft along
+            +z, or along ``shaft_direction``). ``"rigid"``: the rigid pose of the target
+            is optimised too (measured shapes of unknown pose).
+        shaft_direction : (3,) float, optional
+            With ``align="base"``: the shaft direction in the target's frame.
+        exact : bool
+            Also run the exhaustive exact mode (n <= 6) and keep the better plan.
+        rng : numpy.random.Generator, optional
+            Draws the random starts (default ``numpy.random.default_rng(0)``, so that
+            plans are reproducible).
+        provenance : dict, optional
+            Extra JSON data describing the target's source, stored in ``target``.
+
+        Returns
+        -------
+        PlanResult
+
+        Raises
+        ------
+        TipplanError
+            Degenerate target, limits violated, or exact mode for n > 6.
+        """
+        t_start = time.perf_counter()
+        if align not in ALIGN_MODES:
+            raise fail("align", align, " or ".join(ALIGN_MODES))
+        if align == "rigid" and shaft_direction is not None:
+            raise InvalidValueError("shaft_direction: only with align='base'; the rigid fit "
+                                    "finds the shaft direction itself")
+        if wire is not None and not isinstance(wire, Wire):
+            raise InvalidValueError("wire: expected a plancore.Wire")
+        rng = np.random.default_rng(0) if rng is None else rng
+        base_wire = Wire() if wire is None else wire
+        seg = base_wire.segment_length_mm if segment_length_mm is None else segment_length_mm
+        seg = float(seg)
+        if not (math.isfinite(seg) and seg > 0):
+            raise fail("segment_length_mm", segment_length_mm, "a finite number > 0 (mm)")
+        prep = prepare_target(target_points_mm, segment_length_mm=seg,
+                              tip_length_mm=base_wire.tip_length_mm, limits=self.limits,
+                              shaft_direction=shaft_direction)
+        if exact and prep.n > EXACT_MAX_SEGMENTS:
+            # refuse before any work is done
+            m = self.limits.max_pinches
+            raise InvalidValueError(
+                f"exact mode: n = {prep.n} segments is too many (it enumerates (M + 1)^n = "
+                f"{(m + 1) ** prep.n:,} count vectors); it runs for n <= "
+                f"{EXACT_MAX_SEGMENTS}: plan a shorter target or leave exact out")
+        times: dict[str, float] = {"prepare": time.perf_counter() - t_start}
+        run = _Run(self, prep, rng)
+        result = run.execute(align=align, exact=exact, times=times)
+        wire_out = Wire(tip_length_mm=base_wire.tip_length_mm,
+                        diameter_mm=base_wire.diameter_mm, segment_length_mm=prep.feed_mm,
+                        n_segments=prep.n, name=base_wire.name)
+        target_info = {"source": "points", **(provenance or {}), **prep.provenance(),
+                       "align": align, "segment_length_mm": seg}
+        if shaft_direction is not None:
+            target_info["shaft_direction"] = [float(v) for v in np.ravel(shaft_direction)]
+        solver = SolverStats(**{**result["solver"],
+                                "wall_time_s": time.perf_counter() - t_start})
+        return PlanResult(
+            commands=result["commands"], wire=wire_out, calibration=self.calibration,
+            limits=self.limits, alignment=result["alignment"],
+            predicted_points_mm=result["predicted"], target_points_mm=result["target"],
+            errors=result["errors"], relaxed_rms_mm=result["relaxed_rms"],
+            rounding=result["rounding"], solver=solver, target=target_info,
+            planner=self.options.to_dict(),
+        )
+
+
+class _Run:
+    """One planning run: the state shared by the stages."""
+
+    def __init__(self, planner: Planner, prep: PreparedTarget,
+                 rng: np.random.Generator) -> None:
+        self.opt = planner.options
+        self.limits = planner.limits
+        self.theta = planner.calibration.theta_per_pinch_rad
+        self.m = planner.limits.max_pinches
+        self.prep = prep
+        self.n = prep.n
+        self.feeds = prep.feeds_mm
+        self.rng = rng
+        self.kernels = kernels_for(self.n)
+        self.nlp = relaxed_nlp(self.n, self.opt.nlp)
+        self.count = _Counter()
+        self.candidates = 0
+
+    # -------------------------------------------------------------- relaxed stage --
+    def _solve(self, u0: np.ndarray, target: np.ndarray) -> RelaxedSolution:
+        return self.count.add(self.nlp.solve(u0, target, self.feeds, self.theta, self.m))
+
+    def _starts(self, target: np.ndarray) -> list[np.ndarray]:
+        n, m = self.n, self.m
+        lra = lra_bend_vectors(target, self.theta, m)
+        starts = [lra]
+        rolls, mags = bend_vectors_to_commands(lra)
+        for i in range(1, self.opt.relaxed_starts):
+            if i == 1:  # the analytic start, jittered
+                r = rolls + self.rng.normal(0.0, 0.5, n)
+                a = np.clip(mags * self.rng.uniform(0.7, 1.3, n), 0, m)
+            else:
+                r = self.rng.uniform(-math.pi, math.pi, n)
+                a = self.rng.uniform(0.0, 0.5 * m, n)
+            starts.append(commands_to_bend_vectors(r, a))
+        return starts
+
+    def relax(self, target: np.ndarray) -> tuple[RelaxedSolution, float]:
+        """Best relaxed solution over the seeded starts, and its cost (mm^2)."""
+        best, best_cost = None, math.inf
+        for u0 in self._starts(target):
+            sol = self._solve(u0, target)
+            cost = self._cost_u(sol.u, target)
+            if cost < best_cost:
+                best, best_cost = sol, cost
+            if best_cost < _EXACT_FIT_COST:
+                break
+        return best, best_cost
+
+    def _cost_u(self, u: np.ndarray, target: np.ndarray) -> float:
+        rolls, mags = bend_vectors_to_commands(u)
+        prob = self._problem(target)
+        return float(prob.cost(rolls, mags)[0])
+
+    def _problem(self, target: np.ndarray) -> Problem:
+        return Problem(self.kernels, target, self.feeds, self.theta, self.m)
+
+    def relax_rigid(self, x: np.ndarray) -> tuple[RelaxedSolution, float, np.ndarray,
+                                                   np.ndarray, np.ndarray]:
+        """Relaxed NLP alternated with a Kabsch fit of the target ``x`` onto the shape.
+
+        Seeds: the target as given and the target turned so that its first chord is +z
+        (a seed only; the fit then moves it freely).
+        """
+        seeds = [np.eye(3)]
+        chord = x[1] - x[0]
+        seeds.append(rotation_to_z(chord))
+        best = None
+        for rot0 in seeds:
+            rot, trans = rot0, np.zeros(3)
+            target = x @ rot.T + trans
+            sol, cost = self.relax(target)
+            for _ in range(self.opt.rigid_rounds):
+                pts = forward_points_bend_vectors(sol.u, self.theta, self.feeds)
+                rot, trans = kabsch(x, pts)
+                target = x @ rot.T + trans
+                new = self._solve(sol.u, target)
+                new_cost = self._cost_u(new.u, target)
+                done = new_cost > cost - 1e-10 * cost - 1e-20
+                if new_cost <= cost:
+                    sol, cost = new, new_cost
+                if done:
+                    break
+            pts = forward_points_bend_vectors(sol.u, self.theta, self.feeds)
+            rot, trans = kabsch(x, pts)
+            target = x @ rot.T + trans
+            cost = self._cost_u(sol.u, target)
+            if best is None or cost < best[1]:
+                best = (sol, cost, target, rot, trans)
+        return best
+
+    # -------------------------------------------------------------- rounding stage --
+    def round(self, problem: Problem, u: np.ndarray
+              ) -> tuple[Candidate, Candidate, np.ndarray]:
+        """Best rounded candidate, the naive+polish one, and the relaxed rolls."""
+        opt = self.opt
+        rolls, mags = bend_vectors_to_commands(u)
+        rolls = fill_undefined_rolls(rolls, mags)
+        naive = naive_counts(mags, self.m)
+        pool = [naive, sum_up_counts(mags, self.m),
+                *box_candidates(problem, mags, rolls, max_free=opt.screen_free,
+                                keep=opt.screen_keep)]
+        unique: dict[bytes, np.ndarray] = {}
+        for c in pool:
+            unique.setdefault(c.tobytes(), c)
+        counts = list(unique.values())
+        polished = polish_many(problem, counts, [rolls] * len(counts), self.rng,
+                               starts=opt.polish_starts, jitter=opt.roll_jitter_rad)
+        self.candidates += len(polished)
+        naive_polished = polished[0]
+        seen = {c.counts.tobytes(): c for c in polished}
+        self.moves = 0
+        for cand in sorted(polished, key=lambda c: c.cost)[: opt.local_search_from]:
+            before = len(seen)
+            _, moves = local_search(problem, cand, rolls, self.rng, starts=opt.polish_starts,
+                                    jitter=opt.roll_jitter_rad, max_moves=opt.max_moves,
+                                    seen=seen)
+            self.moves += moves
+            self.candidates += len(seen) - before
+        best = min(seen.values(), key=lambda c: c.cost)
+        return best, naive_polished, rolls
+
+    def refit_rigid(self, x: np.ndarray, best: Candidate
+                    ) -> tuple[Candidate, np.ndarray, np.ndarray, np.ndarray]:
+        """Alternate roll polish (counts fixed) and Kabsch fit."""
+        rot, trans = kabsch(x, self._points(best.counts, best.rolls))
+        target = x @ rot.T + trans
+        cand = best
+        for _ in range(self.opt.rigid_rounds):
+            out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
+                               self.feeds, target)
+            new = Candidate(cand.counts, out.x[0], float(out.cost[0]))
+            rot_n, trans_n = kabsch(x, self._points(new.counts, new.rolls))
+            target_n = x @ rot_n.T + trans_n
+            cost_n = float(self._problem(target_n).cost(new.rolls, new.counts)[0])
+            if not cost_n < cand.cost * (1 - 1e-10):
+                if cost_n <= cand.cost:
+                    cand, rot, trans, target = (Candidate(new.counts, new.rolls, cost_n),
+                                                rot_n, trans_n, target_n)
+                break
+            cand, rot, trans, target = (Candidate(new.counts, new.rolls, cost_n), rot_n,
+                                        trans_n, target_n)
+        return cand, target, rot, trans
+
+    def _points(self, counts: np.ndarray, rolls: np.ndarray) -> np.ndarray:
+        return forward_points(rolls, np.asarray(counts, dtype=float) * self.theta, self.feeds)
+
+    # ------------------------------------------------------------------ the run --
+    def execute(self, *, align: str, exact: bool, times: dict[str, float]) -> dict[str, Any]:
+        opt, prep = self.opt, self.prep
+        t = time.perf_counter()
+        x = prep.points_mm
+        if align == "base":
+            relaxed, relaxed_cost = self.relax(x)
+            target, rot, trans = x, np.eye(3), np.zeros(3)
+        else:
+            relaxed, relaxed_cost, target, rot, trans = self.relax_rigid(x)
+        times["relaxed"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        problem = self._problem(target)
+        best, naive_polished, relaxed_rolls = self.round(problem, relaxed.u)
+        times["rounding"] = time.perf_counter() - t
+        rounding: dict[str, Any] = {}
+        exact_vectors = 0
+        if exact:
+            t = time.perf_counter()
+            ex = exact_search(problem, relaxed_rolls, self.rng, starts=opt.exact_starts,
+                              jitter=opt.roll_jitter_rad)
+            exact_vectors = ex.n_vectors
+            rounding["heuristic_objective_rms_mm"] = math.sqrt(max(best.cost, 0.0))
+            rounding["exact_objective_rms_mm"] = math.sqrt(max(ex.best.cost, 0.0))
+            if ex.best.cost < best.cost:
+                best = ex.best
+            times["exact"] = time.perf_counter() - t
+        if align == "rigid":
+            t = time.perf_counter()
+            best, target, rot, trans = self.refit_rigid(x, best)
+            problem = self._problem(target)
+            times["rigid_refit"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        step = self.limits.roll_step_rad
+        snapped = snap_to_grid(problem, best.counts, best.rolls, step,
+                               free_gauge=opt.free_gauge)
+        counts = best.counts
+        if align == "base" and not np.array_equal(naive_polished.counts, best.counts):
+            alt = snap_to_grid(problem, naive_polished.counts, naive_polished.rolls, step,
+                               free_gauge=opt.free_gauge)
+            if alt.cost < snapped.cost:  # guarantee: never worse than naive + polish
+                snapped, counts = alt, naive_polished.counts
+        naive_snap = snap_to_grid(problem, naive_counts(
+            bend_vectors_to_commands(relaxed.u)[1], self.m), relaxed_rolls, step,
+            free_gauge=opt.free_gauge, max_passes=0)
+        naive_pol_snap = snap_to_grid(problem, naive_polished.counts, naive_polished.rolls,
+                                      step, free_gauge=opt.free_gauge)
+        times["grid"] = time.perf_counter() - t
+
+        # final plan in the plan frame: the target turned by -gamma about the shaft
+        gamma = snapped.gamma
+        turn = rz(-gamma)
+        target_plan = target @ turn.T
+        commands = CommandSequence(tuple(float(r) for r in snapped.rolls),
+                                   tuple(int(c) for c in counts),
+                                   tuple(float(f) for f in self.feeds))
+        commands.check_limits(self.limits)
+        predicted = forward_points(np.array(commands.rolls_rad),
+                                   np.asarray(commands.counts, dtype=float) * self.theta,
+                                   np.array(commands.feeds_mm))
+        errors = ShapeErrors.from_per_point(
+            np.linalg.norm(predicted[1:] - target_plan[1:], axis=1))
+
+        # lower bound: re-solve the relaxation from the final plan
+        t = time.perf_counter()
+        u_final = commands_to_bend_vectors(snapped.rolls + gamma, counts)
+        again = self._solve(u_final, target)
+        lb_cost = min(relaxed_cost, self._cost_u(again.u, target), snapped.cost)
+        times["lower_bound"] = time.perf_counter() - t
+
+        if align == "base":
+            full_rot = turn @ prep.rotation
+            alignment = Alignment("base", full_rot, -full_rot @ prep.origin_mm, gamma, 0.0)
+        else:
+            full_rot = turn @ rot @ prep.rotation
+            full_trans = turn @ (trans - rot @ prep.rotation @ prep.origin_mm)
+            alignment = Alignment("rigid", full_rot, full_trans, 0.0,
+                                  float(np.linalg.norm(target_plan[0])))
+        rounding.update({
+            "naive_rms_mm": _joint_rms(naive_snap, self.n, target),
+            "naive_polished_rms_mm": _joint_rms(naive_pol_snap, self.n, target),
+        })
+        solver = {
+            "status": relaxed.status, "iterations": relaxed.iterations,
+            "nlp_solves": self.count.solves, "nlp_iterations": self.count.iterations,
+            "candidates": self.candidates, "local_search_moves": self.moves,
+            "exact": exact, "exact_vectors": exact_vectors,
+            "objective_rms_mm": math.sqrt(max(snapped.cost, 0.0)),
+            "stage_times_s": times,
+        }
+        return {
+            "commands": commands, "alignment": alignment, "predicted": predicted,
+            "target": target_plan, "errors": errors,
+            "relaxed_rms": math.sqrt(max(lb_cost, 0.0)),
+            "rounding": rounding, "solver": solver,
+        }
+
+
+def _joint_rms(snapped: Any, n: int, target: np.ndarray) -> float:
+    """RMS over the joints (base left out) of a snapped plan, mm (p_(n+1) = 0)."""
+    return math.sqrt(max(snapped.cost - float(np.sum(target[0] ** 2)) / n, 0.0))
+
+
+def plan_tip(target_points_mm: Any, *, calibration: Calibration,
+             limits: HardwareLimits | None = None, segment_length_mm: float | None = None,
+             wire: Wire | None = None, align: str = "base",
+             shaft_direction: np.ndarray | None = None, exact: bool = False,
+             rng: np.random.Generator | None = None, options: PlannerOptions | None = None,
+             provenance: dict[str, Any] | None = None) -> PlanResult:
+    """Plan a tip shape in one call; see :meth:`Planner.plan` for the parameters.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from plancore import Calibration, HardwareLimits, paper_shape, predict_shape
+    >>> cal = Calibration.from_degrees(7.263)
+    >>> target = predict_shape(paper_shape("C"), cal)
+    >>> plan = plan_tip(target, calibration=cal, limits=HardwareLimits(max_pinches=3))
+    >>> plan.counts
+    (1, 1, 1, 1, 1, 1, 1, 1, 1, 1)
+    """
+    return Planner(calibration, limits, options).plan(
+        target_points_mm, segment_length_mm=segment_length_mm, wire=wire, align=align,
+        shaft_direction=shaft_direction, exact=exact, rng=rng, provenance=provenance)
