@@ -85,6 +85,8 @@ class NoiseFit:
     residuals_mm : (m,) float, mm, simulated minus target, target's order
     residual_rms_mm : float, mm, RMS of ``residuals_mm``
     grid : dict, the coarse grid's axes (display units) and RMS values (mm)
+    jacobian_cosine : float or None, cosine between the two parameters' Jacobian
+        columns at the optimum (near +/-1: the table cannot tell them apart)
     n_evaluations : int, Monte Carlo objective evaluations
     success : bool, message : str, from least_squares
     """
@@ -102,6 +104,7 @@ class NoiseFit:
     residuals_mm: np.ndarray
     residual_rms_mm: float
     grid: dict[str, Any]
+    jacobian_cosine: float | None
     n_evaluations: int
     success: bool
     message: str
@@ -135,6 +138,9 @@ class NoiseFit:
             "objective": "unweighted least squares, mm, of the expected per-wire min/max/mean "
                          "over common-random-number Monte Carlo wires to the target's numbers",
             "grid": self.grid,
+            "jacobian_cosine": self.jacobian_cosine,
+            "std_error_note": "from the Jacobian with s^2 = RSS/(m-p): rough; large values "
+                              "mean the table does not identify the parameter",
             "n_evaluations": self.n_evaluations,
             "success": self.success,
             "message": self.message,
@@ -292,6 +298,11 @@ def fit_execution_noise(
         se = np.sqrt(np.clip(np.diag(np.linalg.inv(jtj)) * s2, 0, None))
     else:
         se = np.full(p, np.nan)
+    cosine = None
+    if p == 2:
+        norms = np.linalg.norm(jac, axis=0)
+        if np.all(norms > 0):
+            cosine = float(jac[:, 0] @ jac[:, 1] / (norms[0] * norms[1]))
     span = hi - lo
     at_bound = tuple(bool(v <= a + 1e-3 * s or v >= b - 1e-3 * s)
                      for v, a, b, s in zip(u_opt, lo, hi, span, strict=True))
@@ -312,7 +323,7 @@ def fit_execution_noise(
         grid={"parameters": list(params), "units": ["deg" if q.endswith("_rad") else "mm"
                                                     for q in params],
               "axes": [a.tolist() for a in axes], "rms_mm": grid_rms.tolist()},
-        n_evaluations=objective.evaluations, success=bool(result.success),
+        jacobian_cosine=cosine, n_evaluations=objective.evaluations, success=bool(result.success),
         message=str(result.message),
     )
 

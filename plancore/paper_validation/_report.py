@@ -59,6 +59,9 @@ def format_table_i(columns: Sequence[tuple[str, ErrorTable | SimulatedTable]], *
     if reference is not None:
         cells = []
         for _, t in columns:
+            if t is reference:
+                cells.append(f"| {'--':<{_CELL - 1}}")
+                continue
             try:
                 cells.append(f"| {f'{table_rms(t, reference):4.2f}':<{_CELL - 1}}")
             except InvalidValueError:  # a column without the reference's rows
@@ -78,6 +81,10 @@ def format_fit(fit: NoiseFit) -> str:
         lines.append(f"  {p:<24s} = {scale(v):7.3f} {unit}{se_txt}"
                      + ("  [at bound]" if b else ""))
     n = fit.noise
+    if fit.jacobian_cosine is not None:
+        lines.append(f"  (s.e. from the Jacobian, s^2 = RSS/(m-p); cosine between the two "
+                     f"parameters' Jacobian columns {fit.jacobian_cosine:+.3f}: near +/-1 "
+                     "means Table I cannot tell them apart)")
     lines.append(f"  fixed: wire_theta_sigma = {math.degrees(n.wire_theta_sigma_rad):.3f} deg, "
                  f"feed_sigma = {n.feed_sigma_mm:.3f} mm")
     lines.append(f"  residual RMS over {fit.residuals_mm.size} numbers = "

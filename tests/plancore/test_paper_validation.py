@@ -32,6 +32,7 @@ from plancore.paper_validation import (
     chord_implied_wire_sigma,
     chord_root_theta_rad,
     fit_execution_noise,
+    format_table_i,
     joint_errors,
     make_tasks,
     paper_table_i,
@@ -293,3 +294,46 @@ def test_fit_to_paper_reports_parameters_and_the_finding_fields():
     assert set(order["expected"]) >= {"C_lowest_mean", "S_highest_max"}
     assert 0 <= order["probability_one_wire_per_shape"]["all_three"] <= 1
     assert chord_root_theta_rad() == pytest.approx(THETA_TRUE, abs=1e-15)
+
+
+# --- report text, figures, import hygiene -------------------------------------------
+
+def test_table_text_has_the_papers_format():
+    bias = bias_only_table()
+    text = format_table_i([("Paper", paper_table_i()), ("Bias", bias)],
+                          reference=paper_table_i())
+    rows = {line.split("|")[0].strip(): line for line in text.splitlines()}
+    assert "0.04-0.52   0.33" in rows["C"]
+    assert "0.33-1.68   0.70" in rows["S"]
+    assert "0.56" in rows["Average"]
+    # the bias-only C row by hand (polygon closed form), printed to 0.01 mm
+    e = np.linalg.norm(_polygon_joints(THETA_TRUE, N, L)
+                       - _polygon_joints(math.radians(6.89), N, L), axis=1)
+    assert f"{e.min():4.2f}-{e.max():4.2f}   {e.mean():4.2f}" in rows["C"]
+    rms = math.sqrt(np.mean((bias.vector() - paper_table_i().vector()) ** 2))
+    assert f"{rms:4.2f}" in rows["vs ref"].split("|")[2]
+
+
+def test_figures_are_written_as_png(tmp_path):
+    from plancore.plots import plot_centerlines, plot_segment_errors
+
+    table = simulate_table(ExecutionNoise(wire_theta_sigma_rad=0.01), n_wires=20,
+                           rng=np.random.default_rng(4))
+    for path in (plot_centerlines(table, tmp_path / "c.png"),
+                 plot_segment_errors(table, tmp_path / "e.png", reference=paper_table_i(),
+                                     bias_only=bias_only_table())):
+        head = path.read_bytes()[:24]
+        assert head[:8] == b"\x89PNG\r\n\x1a\n"
+        width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+        assert width > 800 and height > 600
+
+
+def test_core_math_does_not_import_matplotlib():
+    import subprocess
+    import sys
+
+    code = ("import sys, plancore.paper_validation as p; "
+            "p.bias_only_table(); print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
