@@ -1,0 +1,344 @@
+"""Host side of one connection to the firmware: opening the port, framing, acks, resends.
+
+:func:`open_port` opens any pyserial URL (``/dev/ttyACM0``, ``socket://HOST:PORT``,
+``loop://``) without resetting the board: it never drops DTR or RTS (pyserial keeps
+both asserted, as the kernel set them at open) and clears ``HUPCL`` on a tty so that
+closing the port does not drop DTR either (which would reset an auto-reset board at
+the next open).
+
+:class:`Link` is one session: the ``HELLO`` handshake, then go-back-N streaming of
+frames with a window, resend on ``rs``, resend from the oldest unacknowledged frame
+on a timeout, keepalive on ``busy``. It raises :class:`ConnectionLostError` when the port
+fails or no progress is made after ``max_retries`` resends; reconnecting and resuming
+is the job layer's business (``_sender``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import serial
+
+from ._clock import Clock, SystemClock
+from ._errors import (
+    EmergencyStopError,
+    FirmwareError,
+    FirmwareRebootedError,
+    LinkError,
+    ProtocolError,
+)
+from ._protocol import (
+    ESTOP_LINE,
+    MAX_LINE,
+    PROTOCOL_VERSION,
+    Reply,
+    decode_frame,
+    decode_reply,
+    encode_frame,
+)
+
+DEFAULT_BAUD = 115200
+
+
+class Port(Protocol):
+    """The part of a pyserial port the link uses."""
+
+    timeout: float | None
+
+    def read(self, size: int = 1) -> bytes: ...
+
+    def write(self, data: bytes) -> int | None: ...
+
+    def close(self) -> None: ...
+
+    @property
+    def in_waiting(self) -> int: ...
+
+
+class ConnectionLostError(LinkError):
+    """The port failed or the firmware stopped answering; reconnect and ask."""
+
+
+@dataclass(frozen=True)
+class LinkTimeouts:
+    """Timing of the link, s. Defaults suit USB serial and loopback TCP.
+
+    Attributes
+    ----------
+    ack_s : wait for a reply to the oldest frame in flight before resending it
+    read_s : port read timeout (the polling period)
+    max_retries : resends without progress before the connection counts as lost
+    reconnect_attempts : connection attempts before giving up (the job is resumable)
+    reconnect_delay_s : wait between attempts
+    window : frames in flight at most (also bounded by the firmware's ``rx``)
+    """
+
+    ack_s: float = 1.0
+    read_s: float = 0.02
+    max_retries: int = 8
+    reconnect_attempts: int = 6
+    reconnect_delay_s: float = 0.5
+    window: int = 4
+
+
+def clear_hupcl(port: Any) -> bool:
+    """Clear HUPCL on a tty port so closing it does not drop DTR; True if done.
+
+    A no-op (False) for ports without a file descriptor (socket://, loop://) and on
+    platforms without termios.
+    """
+    try:
+        import termios
+    except ImportError:  # Windows: no termios, the driver decides
+        return False
+    fd = getattr(port, "fd", None)
+    if not isinstance(fd, int):
+        return False
+    try:
+        attrs = termios.tcgetattr(fd)
+        attrs[2] &= ~termios.HUPCL
+        termios.tcsetattr(fd, termios.TCSANOW, attrs)
+    except termios.error:
+        return False
+    return True
+
+
+def open_port(url: str, baudrate: int = DEFAULT_BAUD, read_timeout_s: float = 0.02) -> Any:
+    """Open a pyserial URL without resetting the board (see module docstring).
+
+    Raises
+    ------
+    LinkError
+        If the port cannot be opened, with the URL and the reason.
+    """
+    try:
+        port = serial.serial_for_url(url, baudrate=baudrate, timeout=read_timeout_s,
+                                     write_timeout=2.0, do_not_open=True)
+        # no hardware handshake and no DTR/RTS assignment: pyserial then keeps both
+        # lines asserted, as the kernel set them at open, so there is no edge
+        port.dsrdtr = False
+        port.rtscts = False
+        port.open()
+    except (serial.SerialException, ValueError, OSError) as exc:
+        raise LinkError(f"cannot open port {url!r}: {exc}; check the URL (e.g. /dev/ttyACM0,"
+                        " socket://127.0.0.1:5555) and that no other program uses it") from None
+    clear_hupcl(port)
+    return port
+
+
+@dataclass
+class LinkStats:
+    """Counters of one or more sessions."""
+
+    frames_sent: int = 0
+    resends: int = 0
+    timeouts: int = 0
+    bad_replies: int = 0
+    busy: int = 0
+    extra: dict[str, int] = field(default_factory=dict)
+
+    def merge(self, other: LinkStats) -> None:
+        for name in ("frames_sent", "resends", "timeouts", "bad_replies", "busy"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+
+
+@dataclass(frozen=True)
+class Hello:
+    """The firmware's answer to ``HELLO``: who it is and what it has done."""
+
+    boot_id: str
+    protocol: int
+    rx_frames: int
+    job: str | None
+    last: int
+    n_steps: int
+    state: str
+
+
+class Link:
+    """One session over an open port.
+
+    Parameters
+    ----------
+    port : an open port (pyserial object or any :class:`Port`)
+    clock : time source for deadlines
+    timeouts : :class:`LinkTimeouts`
+    """
+
+    def __init__(self, port: Port, clock: Clock | None = None,
+                 timeouts: LinkTimeouts | None = None) -> None:
+        self.port = port
+        self.clock = clock or SystemClock()
+        self.t = timeouts or LinkTimeouts()
+        self.stats = LinkStats()
+        self._seq = 0
+        self._window = 1
+        self._rx = bytearray()
+        self._lines: list[bytes] = []
+
+    # -- bytes --------------------------------------------------------------------------
+    def _write(self, data: bytes) -> None:
+        try:
+            self.port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise ConnectionLostError(f"write failed: {exc}") from None
+
+    def _read_line(self, deadline: float) -> bytes | None:
+        while not self._lines:
+            if self.clock.now() >= deadline:
+                return None
+            try:
+                waiting = self.port.in_waiting
+                chunk = self.port.read(max(1, min(waiting, 4096)))
+            except (serial.SerialException, OSError) as exc:
+                raise ConnectionLostError(f"read failed: {exc}") from None
+            if not chunk:
+                continue
+            self._rx += chunk
+            while b"\n" in self._rx:
+                line, _, rest = bytes(self._rx).partition(b"\n")
+                self._rx = bytearray(rest)
+                self._lines.append(line.rstrip(b"\r"))
+            if len(self._rx) > MAX_LINE:  # garbage without a newline
+                self._rx.clear()
+                self.stats.bad_replies += 1
+        return self._lines.pop(0)
+
+    def _read_reply(self, deadline: float) -> Reply | None:
+        while True:
+            line = self._read_line(deadline)
+            if line is None:
+                return None
+            reply = decode_reply(line)
+            if reply is not None:
+                return self._screen(reply)
+            if decode_frame(line) is not None:
+                raise LinkError("the port echoes what the host sends (loop:// or a "
+                                "misconfigured adapter): no firmware is answering")
+            self.stats.bad_replies += 1
+
+    @staticmethod
+    def _screen(reply: Reply) -> Reply:
+        if reply.kind == "start":
+            boot = reply.fields.get("boot", "?")
+            raise FirmwareRebootedError(f"the firmware restarted (boot id {boot})", boot)
+        if reply.kind == "halt":
+            code = reply.words[0] if reply.words else ""
+            text = " ".join(reply.words[1:])
+            if code == "estop":
+                raise EmergencyStopError("the robot reports an emergency stop; restart "
+                                         "the board once the wire is safe")
+            raise FirmwareError(f"the robot halted: {code} {text}".rstrip(), code)
+        return reply
+
+    # -- frames -------------------------------------------------------------------------
+    def transact(self, bodies: list[str],
+                 on_ack: Callable[[int, Reply | None], None] | None = None) -> list[Reply | None]:
+        """Send frame bodies in order and return each one's ``ok`` reply.
+
+        ``on_ack(i, reply)`` is called as frame ``i`` is confirmed; ``reply`` is None
+        when the confirmation was implied by a later ``ok`` or by ``rs`` (the firmware
+        handles frames strictly in order).
+
+        Raises
+        ------
+        ConnectionLostError, FirmwareError, EmergencyStopError, FirmwareRebootedError
+        """
+        first = self._seq
+        frames = [encode_frame(first + i, b) for i, b in enumerate(bodies)]
+        self._seq += len(frames)
+        replies: list[Reply | None] = [None] * len(frames)
+        base = sent = retries = 0
+        deadline = self.clock.now() + self.t.ack_s
+
+        def confirm(upto: int, reply: Reply | None) -> None:
+            nonlocal base, retries, deadline
+            for i in range(base, upto + 1):
+                r = reply if i == upto else None
+                replies[i] = r
+                if on_ack is not None:
+                    on_ack(i, r)
+            base, retries = upto + 1, 0
+            deadline = self.clock.now() + self.t.ack_s
+
+        while base < len(frames):
+            while sent < len(frames) and sent - base < self._window:
+                self._write(frames[sent])
+                self.stats.frames_sent += 1
+                sent += 1
+            reply = self._read_reply(deadline)
+            if reply is None:
+                self.stats.timeouts += 1
+                retries += 1
+                if retries > self.t.max_retries:
+                    raise ConnectionLostError(f"no answer after {self.t.max_retries} resends")
+                self.stats.resends += sent - base
+                sent = base
+                deadline = self.clock.now() + self.t.ack_s
+                continue
+            idx = None if reply.seq is None else reply.seq - first
+            if reply.kind == "busy":
+                self.stats.busy += 1
+                if idx is not None and base <= idx < sent:
+                    deadline = self.clock.now() + self.t.ack_s
+            elif reply.kind == "ok":
+                if idx is not None and base <= idx < sent:
+                    confirm(idx, reply)
+            elif reply.kind == "rs":
+                if idx is not None and base <= idx <= sent:
+                    if idx > base:
+                        confirm(idx - 1, None)
+                    if idx == sent:
+                        continue
+                    retries += 1
+                    if retries > self.t.max_retries:
+                        raise ConnectionLostError(f"frame {reply.seq} failed "
+                                             f"{self.t.max_retries} times")
+                    self.stats.resends += sent - idx
+                    sent = idx
+            elif reply.kind == "er" and idx is not None and base <= idx < sent:
+                code = reply.words[0] if reply.words else "?"
+                text = " ".join(reply.words[1:])
+                if code == "estop":
+                    raise EmergencyStopError("the robot is in emergency stop; restart the "
+                                             "board once the wire is safe")
+                if code == "nosession":
+                    # the firmware forgot our session: it restarted; reconnect and compare
+                    raise ConnectionLostError("the firmware has no session (did it restart?)")
+                raise FirmwareError(f"the robot refused {bodies[idx].split()[0]}: {code} "
+                                    f"{text}".rstrip(), code)
+        return replies
+
+    def hello(self, session: str) -> Hello:
+        """Open a session: resynchronise framing and learn the firmware's state."""
+        self._seq = 0
+        self._window = 1
+        self._write(b"\n")  # ends any partial line the firmware holds
+        (reply,) = self.transact([f"HELLO {session}"])
+        if reply is None or reply.fields.get("session") != session:
+            raise ProtocolError("HELLO was not answered for this session")
+        f = reply.fields
+        try:
+            hello = Hello(boot_id=f["boot"], protocol=int(f["proto"]), rx_frames=int(f["rx"]),
+                          job=None if f["job"] == "-" else f["job"], last=int(f["last"]),
+                          n_steps=int(f["nsteps"]), state=f["state"])
+        except (KeyError, ValueError):
+            raise ProtocolError(f"malformed HELLO reply {reply.fields}") from None
+        if hello.protocol != PROTOCOL_VERSION:
+            raise LinkError(f"the firmware speaks protocol {hello.protocol}, this host "
+                            f"speaks {PROTOCOL_VERSION}; update one of them")
+        self._window = max(1, min(self.t.window, hello.rx_frames))
+        return hello
+
+    def send_estop(self) -> None:
+        """Send the unframed emergency line three times (no reply awaited)."""
+        with contextlib.suppress(serial.SerialException, OSError):
+            for _ in range(3):
+                self.port.write(ESTOP_LINE)
+
+    def close(self) -> None:
+        with contextlib.suppress(serial.SerialException, OSError):
+            self.port.close()

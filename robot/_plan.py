@@ -1,0 +1,155 @@
+"""Reading a sealed plan and deciding, before any motion, whether this robot may run it.
+
+Refusals, each with a message naming the reason and the fix:
+
+- the plan's checksum fails (corrupted or hand-edited): never overridable;
+- the plan was made for another profile, other hardware limits or another calibration
+  than the loaded profile's pinch levels: overridable with ``force=True`` (``--force``),
+  which turns the refusal into a warning;
+- the commands are outside what the loaded profile can execute (pinch count, feed
+  range): never overridable, the hardware cannot do it.
+
+Unknown extra fields of the plan are kept untouched (they are covered by its checksum).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from plancore import Calibration, CommandSequence, HardwareLimits, Wire
+from plancore.plandoc import loads_plan, verify
+
+from ._errors import PlanRefusedError
+from ._profile import PinchLevel, RobotProfile
+
+_REL_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class CheckedPlan:
+    """A plan that passed the checks for one profile.
+
+    Attributes
+    ----------
+    document : dict, the sealed plan as read (extra fields kept)
+    wire, calibration, limits, commands : the plan's plancore values
+    pinch_level : the profile's jaw setting that executes the plan's pinches
+    warnings : mismatches accepted with ``force``
+    """
+
+    document: dict[str, Any]
+    wire: Wire
+    calibration: Calibration
+    limits: HardwareLimits
+    commands: CommandSequence
+    pinch_level: PinchLevel
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def sha256(self) -> str:
+        return str(self.document["sha256"])
+
+
+def read_plan(path: str | Path) -> dict[str, Any]:
+    """Read and verify a plan file (checksum included); returns the document."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise PlanRefusedError(f"plan {p}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise PlanRefusedError(f"plan {p}: not UTF-8 text; is this a plan JSON?") from None
+    return loads_plan(text)
+
+
+def check_plan(document: dict[str, Any], profile: RobotProfile, *,
+               force: bool = False) -> CheckedPlan:
+    """Verify ``document`` and check it against ``profile``.
+
+    Raises
+    ------
+    plancore.PlanFormatError
+        Bad structure, version or checksum.
+    PlanRefusedError
+        Another profile or calibration (unless ``force``), or commands outside limits.
+    """
+    verify(document)
+    try:
+        wire = Wire.from_dict(document["wire"])
+        calibration = Calibration.from_dict(document["calibration"])
+        limits = HardwareLimits.from_dict(document["limits"])
+        commands = CommandSequence.from_dict(document["commands"])
+    except (ValueError, TypeError) as exc:
+        raise PlanRefusedError(f"plan: {exc}") from None
+    mismatches: list[str] = []
+    mismatches += _profile_mismatch(document, profile)
+    mismatches += _limits_mismatch(limits, profile)
+    level, cal_msg = _match_pinch_level(calibration, profile)
+    if cal_msg:
+        mismatches.append(cal_msg)
+    if mismatches and not force:
+        raise PlanRefusedError(
+            "plan refused: " + "; ".join(mismatches)
+            + ". Re-plan with this profile (or load the plan's profile with --profile); "
+            "--force runs it anyway")
+    robot_limits = profile.hardware_limits()
+    try:
+        commands.check_limits(robot_limits)
+    except ValueError as exc:
+        raise PlanRefusedError(f"plan refused: outside the limits of profile "
+                               f"{profile.name!r}: {exc}") from None
+    return CheckedPlan(document=document, wire=wire, calibration=calibration,
+                       limits=limits, commands=commands, pinch_level=level,
+                       warnings=tuple(mismatches))
+
+
+def _profile_mismatch(document: dict[str, Any], profile: RobotProfile) -> list[str]:
+    recorded = document.get("profile")
+    if recorded is None:
+        return []
+    if not isinstance(recorded, dict) or "sha256" not in recorded:
+        return ["its 'profile' field has no sha256"]
+    if recorded["sha256"] != profile.sha256:
+        return [f"it was made for profile {recorded.get('name', '?')!r} "
+                f"(sha256 {str(recorded['sha256'])[:12]}...), the loaded profile is "
+                f"{profile.name!r} (sha256 {profile.sha256[:12]}...) from {profile.source}"]
+    return []
+
+
+def _close(a: float | None, b: float | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return math.isclose(a, b, rel_tol=_REL_TOL, abs_tol=1e-15)
+
+
+def _limits_mismatch(plan_limits: HardwareLimits, profile: RobotProfile) -> list[str]:
+    robot = profile.hardware_limits()
+    diffs = []
+    for name in ("max_pinches", "roll_step_rad", "feed_min_mm", "feed_max_mm",
+                 "roll_travel_rad"):
+        a, b = getattr(plan_limits, name), getattr(robot, name)
+        if not _close(a, b):
+            diffs.append(f"{name} {a!r} vs {b!r}")
+    if diffs:
+        return [f"its hardware limits differ from profile {profile.name!r} "
+                f"(plan vs profile: {', '.join(diffs)})"]
+    return []
+
+
+def _match_pinch_level(cal: Calibration, profile: RobotProfile) -> tuple[PinchLevel, str]:
+    for level in profile.pinch_levels:
+        same_theta = _close(cal.theta_per_pinch_rad, level.calibration.theta_per_pinch_rad)
+        same_beta = cal.beta_deg is None or _close(cal.beta_deg, level.beta_deg)
+        if same_theta and same_beta:
+            return level, ""
+    by_beta = [lv for lv in profile.pinch_levels
+               if cal.beta_deg is not None and _close(cal.beta_deg, lv.beta_deg)]
+    level = by_beta[0] if by_beta else profile.default_pinch_level
+    have = ", ".join(f"beta {lv.beta_deg:g} deg -> {lv.calibration.theta_per_pinch_deg:.4f} deg"
+                     for lv in profile.pinch_levels)
+    beta = "" if cal.beta_deg is None else f" at beta {cal.beta_deg:g} deg"
+    return level, (f"its calibration (theta* = {cal.theta_per_pinch_deg:.4f} deg per pinch"
+                   f"{beta}) matches no pinch level of profile {profile.name!r} ({have})")

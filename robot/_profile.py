@@ -1,0 +1,365 @@
+"""The robot profile: hardware facts of one bench, read from TOML and validated on load.
+
+A profile holds what the code must not hard-code (model.md): the Drive Nozzle stepper
+and gear train, the Carriage stage, the servo angles of the nozzle clamp, Stabilizer
+and Carriage jaws, the calibrated pinch levels beta, speeds, dwell times and limits.
+It produces plancore's :class:`~plancore.HardwareLimits` so that planner and robot
+share one roll grid, and a :class:`~plancore.Calibration` per pinch level.
+
+Its identity (``sha256``) is the SHA-256 of its parsed content in canonical JSON, so
+comments and whitespace do not change it but any value does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from plancore import Calibration, HardwareLimits
+from plancore.calibration import calibrate_from_chord
+
+from ._errors import ProfileError
+
+PROFILE_VERSION = 1
+SERVO_RANGE_DEG = (0.0, 270.0)  # DS3218 servos exist in 180 and 270 deg versions
+
+# (type, low, high, required); None bounds are open
+_NUM = (float, int)
+_SPEC: dict[str, dict[str, tuple[Any, float | None, float | None, bool]]] = {
+    "profile": {
+        "name": (str, None, None, True),
+        "version": (int, 1, 1, True),
+        "description": (str, None, None, False),
+    },
+    "nozzle": {
+        "full_step_deg": (_NUM, 0.01, 90.0, True),
+        "microsteps": (int, 1, 256, True),
+        "gear_teeth": (int, 1, 10000, True),
+        "pinion_teeth": (int, 1, 10000, True),
+        "gear_module_mm": (_NUM, 0.0, 10.0, False),
+        "direction": (int, -1, 1, True),
+        "speed_deg_per_s": (_NUM, 0.1, 10000.0, True),
+        "roll_travel_deg": (_NUM, 0.0, 1e6, True),
+        "clamp_open_deg": (_NUM, *SERVO_RANGE_DEG, True),
+        "clamp_closed_deg": (_NUM, *SERVO_RANGE_DEG, True),
+    },
+    "stage": {
+        "lead_mm": (_NUM, 0.01, 100.0, True),
+        "full_steps_per_rev": (int, 1, 100000, True),
+        "microsteps": (int, 1, 256, True),
+        "travel_mm": (_NUM, 0.1, 2000.0, True),
+        "speed_mm_per_s": (_NUM, 0.01, 1000.0, True),
+        "pinch_stroke_mm": (_NUM, 0.01, 100.0, True),
+    },
+    "stabilizer": {
+        "open_deg": (_NUM, *SERVO_RANGE_DEG, True),
+        "closed_deg": (_NUM, *SERVO_RANGE_DEG, True),
+    },
+    "carriage": {
+        "jaw_open_deg": (_NUM, *SERVO_RANGE_DEG, True),
+        "jaw_grip_deg": (_NUM, *SERVO_RANGE_DEG, True),
+        "default_pinch_level": (int, 0, 1000, False),
+        "pinch_levels": (list, None, None, True),
+    },
+    "timing": {
+        "servo_settle_ms": (int, 0, 60000, True),
+        "pinch_dwell_ms": (int, 0, 60000, True),
+    },
+    "limits": {
+        "max_pinches": (int, 1, 50, True),
+        "feed_min_mm": (_NUM, 0.0, None, True),
+        "feed_max_mm": (_NUM, 0.0, None, True),
+    },
+}
+_LEVEL_SPEC: dict[str, tuple[Any, float | None, float | None, bool]] = {
+    "beta_deg": (_NUM, *SERVO_RANGE_DEG, True),
+    "theta_per_pinch_deg": (_NUM, 0.0, 180.0, False),
+    "theta_std_deg": (_NUM, 0.0, 180.0, False),
+    "chord_mm": (_NUM, 0.0, None, False),
+    "chord_std_mm": (_NUM, 0.0, None, False),
+    "calibration_segments": (int, 2, 1000, False),
+    "calibration_segment_length_mm": (_NUM, 0.0, None, False),
+}
+
+
+@dataclass(frozen=True)
+class PinchLevel:
+    """One calibrated jaw setting: servo angle ``beta_deg`` and its bend per pinch."""
+
+    beta_deg: float
+    calibration: Calibration
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    """A validated robot profile. Build it with :func:`load_profile` or :func:`parse_profile`.
+
+    Attributes
+    ----------
+    settings : dict
+        The parsed TOML tables (section -> key -> value), validated.
+    source : str
+        Where it was read from (a path or ``"<default>"``), for messages.
+    pinch_levels : tuple of PinchLevel
+    """
+
+    settings: dict[str, Any]
+    source: str
+    pinch_levels: tuple[PinchLevel, ...]
+
+    # -- identity ---------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return str(self.settings["profile"]["name"])
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the canonical JSON of :attr:`settings` (comments do not count)."""
+        text = json.dumps(self.settings, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+    def identity(self) -> dict[str, Any]:
+        """What a plan records about the profile it was made for (JSON-ready)."""
+        return {"name": self.name, "version": self.settings["profile"]["version"],
+                "sha256": self.sha256, "settings": self.settings}
+
+    # -- Drive Nozzle -----------------------------------------------------------------
+    @property
+    def nozzle_gear_ratio(self) -> float:
+        """Motor turns per nozzle turn (gear teeth / pinion teeth)."""
+        nz = self.settings["nozzle"]
+        return nz["gear_teeth"] / nz["pinion_teeth"]
+
+    @property
+    def roll_step_rad(self) -> float:
+        """Nozzle angle of one motor microstep, rad."""
+        nz = self.settings["nozzle"]
+        return math.radians(nz["full_step_deg"]) / nz["microsteps"] / self.nozzle_gear_ratio
+
+    @property
+    def roll_direction(self) -> int:
+        return int(self.settings["nozzle"]["direction"])
+
+    @property
+    def roll_travel_rad(self) -> float | None:
+        travel = float(self.settings["nozzle"]["roll_travel_deg"])
+        return None if travel == 0 else math.radians(travel)
+
+    @property
+    def roll_speed_steps_per_s(self) -> int:
+        return max(1, round(math.radians(self.settings["nozzle"]["speed_deg_per_s"])
+                            / self.roll_step_rad))
+
+    # -- stage ------------------------------------------------------------------------
+    @property
+    def stage_steps_per_mm(self) -> float:
+        st = self.settings["stage"]
+        return st["full_steps_per_rev"] * st["microsteps"] / st["lead_mm"]
+
+    @property
+    def stage_travel_steps(self) -> int:
+        return math.floor(self.settings["stage"]["travel_mm"] * self.stage_steps_per_mm)
+
+    @property
+    def stage_speed_steps_per_s(self) -> int:
+        return max(1, round(self.settings["stage"]["speed_mm_per_s"] * self.stage_steps_per_mm))
+
+    @property
+    def pinch_stroke_steps(self) -> int:
+        return round(self.settings["stage"]["pinch_stroke_mm"] * self.stage_steps_per_mm)
+
+    def mm_to_stage_steps(self, mm: float) -> int:
+        return round(mm * self.stage_steps_per_mm)
+
+    # -- servos -----------------------------------------------------------------------
+    def servo(self, section: str, key: str) -> float:
+        return float(self.settings[section][key])
+
+    @property
+    def default_pinch_level(self) -> PinchLevel:
+        return self.pinch_levels[int(self.settings["carriage"].get("default_pinch_level", 0))]
+
+    # -- what the planner sees --------------------------------------------------------
+    def hardware_limits(self) -> HardwareLimits:
+        """plancore's limits value: max pinches, roll grid, feed range, roll travel."""
+        lim = self.settings["limits"]
+        return HardwareLimits(max_pinches=lim["max_pinches"], roll_step_rad=self.roll_step_rad,
+                              feed_min_mm=float(lim["feed_min_mm"]),
+                              feed_max_mm=float(lim["feed_max_mm"]),
+                              roll_travel_rad=self.roll_travel_rad)
+
+    def calibration(self, level: int | None = None) -> Calibration:
+        """Calibration of pinch level ``level`` (default: the profile's default level)."""
+        if level is None:
+            return self.default_pinch_level.calibration
+        if not 0 <= level < len(self.pinch_levels):
+            raise ProfileError(f"profile {self.name}: pinch level {level} does not exist; "
+                               f"it has {len(self.pinch_levels)}")
+        return self.pinch_levels[level].calibration
+
+
+def default_profile_text() -> str:
+    """The shipped default profile (the paper's hardware), as TOML text."""
+    return resources.files("robot").joinpath("data/default_profile.toml").read_text("utf-8")
+
+
+def load_profile(path: str | Path | None = None) -> RobotProfile:
+    """Read and validate a profile file; ``None`` loads the shipped default."""
+    if path is None:
+        return parse_profile(default_profile_text(), source="<default profile>")
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ProfileError(f"profile {p}: cannot read ({exc.strerror}); give an existing "
+                           "TOML file with --profile") from None
+    return parse_profile(text, source=str(p))
+
+
+def parse_profile(text: str, source: str = "<text>") -> RobotProfile:
+    """Validate TOML text into a :class:`RobotProfile`.
+
+    Raises
+    ------
+    ProfileError
+        Naming the file, the key, the value and what is allowed.
+    """
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProfileError(f"profile {source}: not valid TOML ({exc})") from None
+    unknown = sorted(set(raw) - set(_SPEC))
+    if unknown:
+        raise ProfileError(f"profile {source}: unknown section(s) {unknown}; "
+                           f"allowed: {sorted(_SPEC)}")
+    settings: dict[str, Any] = {}
+    for section, spec in _SPEC.items():
+        table = raw.get(section)
+        if not isinstance(table, dict):
+            raise ProfileError(f"profile {source}: missing section [{section}]")
+        settings[section] = _check_table(source, section, table, spec)
+    levels_raw = settings["carriage"]["pinch_levels"]
+    if not levels_raw:
+        raise ProfileError(f"profile {source}: [[carriage.pinch_levels]] needs at least one "
+                           "calibrated jaw setting")
+    settings["carriage"]["pinch_levels"] = [
+        _check_table(source, f"carriage.pinch_levels[{i}]", lv if isinstance(lv, dict) else {},
+                     _LEVEL_SPEC) for i, lv in enumerate(levels_raw)]
+    levels = tuple(_pinch_level(source, i, lv)
+                   for i, lv in enumerate(settings["carriage"]["pinch_levels"]))
+    profile = RobotProfile(settings=settings, source=source, pinch_levels=levels)
+    _check_consistency(profile)
+    return profile
+
+
+def _check_table(source: str, section: str, table: dict[str, Any],
+                 spec: dict[str, tuple[Any, float | None, float | None, bool]]
+                 ) -> dict[str, Any]:
+    unknown = sorted(set(table) - set(spec))
+    if unknown:
+        raise ProfileError(f"profile {source}: unknown key(s) {unknown} in [{section}]; "
+                           f"allowed: {sorted(spec)}")
+    out: dict[str, Any] = {}
+    for key, (kind, low, high, required) in spec.items():
+        where = f"profile {source}: [{section}] {key}"
+        if key not in table:
+            if required:
+                raise ProfileError(f"{where} is missing")
+            continue
+        value = table[key]
+        if kind is _NUM:
+            if isinstance(value, bool) or not isinstance(value, _NUM) or not math.isfinite(value):
+                raise ProfileError(f"{where} = {value!r}: expected a finite number")
+            value = float(value)
+        elif kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ProfileError(f"{where} = {value!r}: expected an integer")
+        elif not isinstance(value, kind):
+            raise ProfileError(f"{where} = {value!r}: expected {kind.__name__}")
+        if (low is not None and value < low) or (high is not None and value > high):
+            raise ProfileError(f"{where} = {value!r} is out of range; allowed "
+                               f"[{'-inf' if low is None else low}, "
+                               f"{'inf' if high is None else high}]")
+        out[key] = value
+    return out
+
+
+def _pinch_level(source: str, i: int, lv: dict[str, Any]) -> PinchLevel:
+    where = f"profile {source}: [[carriage.pinch_levels]] #{i}"
+    direct = "theta_per_pinch_deg" in lv
+    chord_keys = {"chord_mm", "calibration_segments", "calibration_segment_length_mm"}
+    has_chord = chord_keys & set(lv)
+    if direct == bool(has_chord):
+        raise ProfileError(f"{where}: give either theta_per_pinch_deg or the chord "
+                           f"measurement ({', '.join(sorted(chord_keys))}), not both or neither")
+    beta = float(lv["beta_deg"])
+    try:
+        if direct:
+            theta = math.radians(lv["theta_per_pinch_deg"])
+            std = math.radians(lv.get("theta_std_deg", 0.0))
+            cal = Calibration(theta_per_pinch_rad=theta, theta_std_rad=std, method="manual",
+                              beta_deg=beta, details={"source": "robot profile"})
+        else:
+            missing = sorted(chord_keys - set(lv))
+            if missing:
+                raise ProfileError(f"{where}: chord calibration needs {missing}")
+            cal = calibrate_from_chord(lv["chord_mm"], lv["calibration_segments"],
+                                       lv["calibration_segment_length_mm"],
+                                       lv.get("chord_std_mm", 0.0)).to_calibration(beta)
+    except ProfileError:
+        raise
+    except ValueError as exc:  # plancore's InvalidValueError is a ValueError
+        raise ProfileError(f"{where}: {exc}") from None
+    return PinchLevel(beta_deg=beta, calibration=cal)
+
+
+def _check_consistency(p: RobotProfile) -> None:
+    s, src = p.settings, p.source
+    where = f"profile {src}"
+    lim, st, car = s["limits"], s["stage"], s["carriage"]
+    if s["nozzle"]["direction"] == 0:
+        raise ProfileError(f"{where}: [nozzle] direction must be +1 or -1, not 0")
+    if lim["feed_min_mm"] <= 0 or lim["feed_max_mm"] < lim["feed_min_mm"]:
+        raise ProfileError(f"{where}: [limits] needs 0 < feed_min_mm <= feed_max_mm, got "
+                           f"{lim['feed_min_mm']} and {lim['feed_max_mm']}")
+    if lim["feed_min_mm"] * p.stage_steps_per_mm < 1:
+        raise ProfileError(f"{where}: [limits] feed_min_mm = {lim['feed_min_mm']} is below "
+                           f"one stage step ({1 / p.stage_steps_per_mm:g} mm)")
+    for key in ("feed_max_mm",):
+        if lim[key] > st["travel_mm"]:
+            raise ProfileError(f"{where}: [limits] {key} = {lim[key]} exceeds the stage "
+                               f"travel [stage] travel_mm = {st['travel_mm']}")
+    if st["pinch_stroke_mm"] > st["travel_mm"]:
+        raise ProfileError(f"{where}: [stage] pinch_stroke_mm exceeds travel_mm")
+    if p.pinch_stroke_steps < 1:
+        raise ProfileError(f"{where}: [stage] pinch_stroke_mm is below one stage step")
+    travel = s["nozzle"]["roll_travel_deg"]
+    if travel != 0 and travel < 360:
+        raise ProfileError(f"{where}: [nozzle] roll_travel_deg = {travel} must be 0 "
+                           "(unlimited) or at least 360 so that every roll is reachable")
+    if not car["jaw_open_deg"] < car["jaw_grip_deg"]:
+        raise ProfileError(f"{where}: [carriage] needs jaw_open_deg < jaw_grip_deg")
+    betas = [lv.beta_deg for lv in p.pinch_levels]
+    if min(betas) <= car["jaw_grip_deg"]:
+        raise ProfileError(f"{where}: every pinch level beta_deg must close the jaws further "
+                           f"than jaw_grip_deg = {car['jaw_grip_deg']}, got {betas}")
+    if len(set(betas)) != len(betas):
+        raise ProfileError(f"{where}: pinch levels repeat a beta_deg: {betas}")
+    if int(car.get("default_pinch_level", 0)) >= len(p.pinch_levels):
+        raise ProfileError(f"{where}: [carriage] default_pinch_level "
+                           f"{car['default_pinch_level']} does not exist "
+                           f"({len(p.pinch_levels)} level(s))")
+    for sec, a, b in (("nozzle", "clamp_open_deg", "clamp_closed_deg"),
+                      ("stabilizer", "open_deg", "closed_deg")):
+        if s[sec][a] == s[sec][b]:
+            raise ProfileError(f"{where}: [{sec}] {a} and {b} must differ")
+    try:
+        p.hardware_limits()
+    except ValueError as exc:
+        raise ProfileError(f"{where}: {exc}") from None
