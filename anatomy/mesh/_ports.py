@@ -110,5 +110,5 @@ def find_ports(vertices: np.ndarray, faces: np.ndarray) -> list[Port]:
         if len(near) and float(np.dot(near.mean(axis=0) - centre, normal)) > 0:
             normal = -normal
         found.append((radius, centre, normal, loop))
-    found.sort(key=lambda t: (-t[0], tuple(np.round(t[1], 6))))
+    found.sort(key=lambda t: (-round(t[0], 6), tuple(np.round(t[1], 6))))
     return [Port(i, c, float(r), n, lp) for i, (r, c, n, lp) in enumerate(found)]
