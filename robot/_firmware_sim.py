@@ -422,9 +422,11 @@ class VirtualFirmware:
         if words[1] != self.session:  # a new session: sequence numbers restart here
             self.session, self.expected, self._rs_for = words[1], seq + 1, None
             self._cache.clear()
-        elif seq < self.expected - 1:
+        elif seq < self.expected:  # a duplicate of an answered frame
             self._emit(self._cache.get(seq, f"ok {seq} dup"))
             return
+        else:  # the same session asks again (its answer was lost)
+            self.expected, self._rs_for = seq + 1, None
         body = (f"ok {seq} session={self.session} boot={self.boot_id} proto={PROTOCOL_VERSION}"
                 f" rx={self.cfg.rx_frames} {self._status()}")
         self._reply(seq, body)

@@ -317,9 +317,13 @@ class Link:
         self._seq = 0
         self._window = 1
         self._write(b"\n")  # ends any partial line the firmware holds
-        (reply,) = self.transact([f"HELLO {session}"])
-        if reply is None or reply.fields.get("session") != session:
-            raise ProtocolError("HELLO was not answered for this session")
+        for _ in range(self.t.max_retries):
+            (reply,) = self.transact([f"HELLO {session}"])
+            # an ``rs`` can confirm HELLO without its answer: ask again, same session
+            if reply is not None and reply.fields.get("session") == session:
+                break
+        else:
+            raise ConnectionLostError("HELLO was not answered for this session")
         f = reply.fields
         try:
             hello = Hello(boot_id=f["boot"], protocol=int(f["proto"]), rx_frames=int(f["rx"]),

@@ -122,7 +122,8 @@ def _reboot_error(program: Program, journal: os.PathLike | str, old: str, new: s
                   last: int) -> FirmwareRebootedError:
     return FirmwareRebootedError(
         f"the robot's firmware restarted during the job (boot id {old} -> {new}); the last "
-        f"confirmed step was {describe_step(program, last)}; the wire's state is uncertain, "
+        f"confirmed step was {describe_step(program, last)} (steps sent after it may or may "
+        "not have run); the wire's state is uncertain, "
         "so nothing more is sent. Inspect the wire: to shape a new wire run again with "
         f"--restart (journal {journal})")
 

@@ -250,18 +250,17 @@ def _pump_fd_pair(fw: VirtualFirmware, injector: FaultInjector, recv: Callable[[
     return "stop"
 
 
-def serve_tcp(fw: VirtualFirmware, host: str, port: int, *, faults: FaultSpec | None = None,
-              rng: np.random.Generator | None = None, stop: threading.Event | None = None,
+def serve_tcp(fw: VirtualFirmware, host: str, port: int, *,
+              injector: FaultInjector | None = None, stop: threading.Event | None = None,
               on_ready: Callable[[str], None] | None = None,
-              until: Callable[[], bool] | None = None) -> FaultInjector:
+              until: Callable[[], bool] | None = None) -> None:
     """Serve the firmware on TCP, one client at a time, until ``stop`` or ``until()``.
 
-    ``on_ready`` gets the URL to connect to (``socket://HOST:PORT``). Returns the
-    injector (fault counts).
+    ``on_ready`` gets the URL to connect to (``socket://HOST:PORT``); ``injector``
+    (built for ``fw``) applies faults and counts them.
     """
     stop = stop or threading.Event()
-    injector = FaultInjector(faults or FaultSpec(),
-                             rng if rng is not None else np.random.default_rng(), fw)
+    injector = injector or FaultInjector(FaultSpec(), np.random.default_rng(), fw)
     with socket.create_server((host, port)) as srv:
         srv.settimeout(0.1)
         h, p = srv.getsockname()[:2]
@@ -290,7 +289,6 @@ def serve_tcp(fw: VirtualFirmware, host: str, port: int, *, faults: FaultSpec | 
                     return bool(select.select([c], [], [], 0.005)[0])
 
                 _pump_fd_pair(fw, injector, recv, send, readable, stop, True)
-    return injector
 
 
 def open_pty() -> tuple[int, int, str]:
@@ -307,16 +305,15 @@ def open_pty() -> tuple[int, int, str]:
     return master, slave, os.ttyname(slave)
 
 
-def serve_pty(fw: VirtualFirmware, master_fd: int, *, faults: FaultSpec | None = None,
-              rng: np.random.Generator | None = None, stop: threading.Event | None = None,
-              until: Callable[[], bool] | None = None) -> FaultInjector:
+def serve_pty(fw: VirtualFirmware, master_fd: int, *, injector: FaultInjector | None = None,
+              stop: threading.Event | None = None,
+              until: Callable[[], bool] | None = None) -> None:
     """Serve the firmware on a pty master until ``stop`` or ``until()``.
 
     A reboot emits the boot banner on the still-open line (a pty cannot be cut).
     """
     stop = stop or threading.Event()
-    injector = FaultInjector(faults or FaultSpec(),
-                             rng if rng is not None else np.random.default_rng(), fw)
+    injector = injector or FaultInjector(FaultSpec(), np.random.default_rng(), fw)
     fw.new_connection()
     while not stop.is_set() and not (until is not None and until()):
         if select.select([master_fd], [], [], 0.005)[0]:
@@ -331,4 +328,3 @@ def serve_pty(fw: VirtualFirmware, master_fd: int, *, faults: FaultSpec | None =
         if out:
             with contextlib.suppress(OSError):
                 os.write(master_fd, injector.mangle(out))
-    return injector

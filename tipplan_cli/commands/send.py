@@ -1,0 +1,136 @@
+"""``plan-tip send``: run a sealed plan on the robot over a serial link (or the virtual one)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from robot import (
+    Journal,
+    Link,
+    Program,
+    RobotError,
+    Step,
+    check_plan,
+    compile_plan,
+    load_profile,
+    open_port,
+    read_plan,
+    send_program,
+)
+from robot._link import DEFAULT_BAUD
+
+NAME = "send"
+HELP = "stream a plan to the shaping robot (resumes after a crash; --dry-run to check only)"
+EXAMPLES = """\
+  plan-tip send plan.json --dry-run
+  plan-tip send plan.json --port /dev/ttyACM0
+  plan-tip send plan.json --port socket://127.0.0.1:5555 --yes
+  plan-tip send --estop --port /dev/ttyACM0"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("plan", nargs="?", type=Path, help="sealed plan JSON (from plan-tip plan)")
+    p.add_argument("--port", metavar="URL",
+                   help="pyserial URL: /dev/ttyACM0, COM3, socket://HOST:PORT, loop://")
+    p.add_argument("--baud", type=int, default=DEFAULT_BAUD, help="baud rate (default 115200)")
+    p.add_argument("--profile", type=Path, metavar="FILE",
+                   help="robot profile TOML (default: the shipped paper-bench profile)")
+    p.add_argument("--force", action="store_true",
+                   help="run a plan made for another profile or calibration")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check and compile only; print the program summary, send nothing")
+    p.add_argument("--yes", action="store_true",
+                   help="do not ask before the first bend (for scripts)")
+    p.add_argument("--restart", action="store_true",
+                   help="ignore an unfinished job in the journal: a new wire is loaded")
+    p.add_argument("--estop", action="store_true",
+                   help="only send the emergency stop line to --port and exit")
+
+
+def _summary(program: Program) -> str:
+    cmds = program.plan.commands
+    lines = [f"plan {program.plan.sha256[:12]}...  profile {program.profile.name}  "
+             f"beta {program.plan.pinch_level.beta_deg:g} deg  "
+             f"theta* {program.plan.calibration.theta_per_pinch_deg:.4f} deg/pinch",
+             "   k  roll plan [deg]  roll robot [deg]  roll error [deg]  pinches  feed [mm]"]
+    for i in range(program.n_segments):
+        robot_deg = math.degrees(program.roll_executed_rad[i])
+        lines.append(f"  {i + 1:2d}  {cmds.rolls_deg[i]:15.4f}  {robot_deg:16.4f}  "
+                     f"{math.degrees(program.roll_error_rad[i]):16.2e}  {cmds.counts[i]:7d}  "
+                     f"{program.feed_steps[i] / program.profile.stage_steps_per_mm:9.4f}")
+    lines.append(f"{len(program.steps)} steps, {len(program.pinch_ids)} pinches, about "
+                 f"{program.duration_s:.0f} s")
+    return "\n".join(lines)
+
+
+def _ask(step: Step, resumed: bool) -> bool:
+    what = "resuming the job; next" if resumed else "about to"
+    print(f"{what} bend: step {step.ordinal} ({step.id}: {step.meaning}).\n"
+          "Is the wire loaded with its tip at the bend point and the area clear? [y/N] ",
+          end="", file=sys.stderr, flush=True)
+    answer = sys.stdin.readline().strip().lower()
+    return answer in ("y", "yes")
+
+
+def _estop(url: str, baud: int) -> int:
+    port = open_port(url, baud)
+    link = Link(port)
+    link.send_estop()
+    link.close()
+    print(f"emergency stop sent to {url}; restart the board once the wire is safe")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.estop:
+        if not args.port:
+            raise RobotError("--estop needs --port URL")
+        return _estop(args.port, args.baud)
+    if args.plan is None:
+        raise RobotError("give the plan file: plan-tip send plan.json --port URL")
+    profile = load_profile(args.profile)
+    checked = check_plan(read_plan(args.plan), profile, force=args.force)
+    for w in checked.warnings:
+        print(f"plan-tip send: warning (--force): {w}", file=sys.stderr)
+    program = compile_plan(checked, profile)
+    if args.dry_run:
+        print(_summary(program))
+        return 0
+    if not args.port:
+        raise RobotError("give --port URL (e.g. /dev/ttyACM0 or socket://127.0.0.1:5555), or "
+                         "--dry-run")
+    if not args.yes and not sys.stdin.isatty():
+        raise RobotError("no terminal to confirm the first bend; pass --yes to send without "
+                         "asking")
+    from tqdm import tqdm
+
+    ends = program.segment_end_ordinals()
+    journal = Journal.path_for(args.plan)
+    state = Journal(journal).load()
+    done_before = 0
+    if state is not None and not state.done and not args.restart:
+        done_before = sum(1 for e in ends if e <= state.last_acked)
+    bar = tqdm(total=program.n_segments, initial=done_before, unit="segment",
+               desc="shaping", file=sys.stderr, leave=True)
+
+    def progress(ordinal: int) -> None:
+        done = sum(1 for e in ends if e <= ordinal)
+        if done != bar.n:  # one update per finished segment
+            bar.update(done - bar.n)
+
+    def log(msg: str) -> None:
+        bar.write(f"plan-tip send: {msg}", file=sys.stderr)
+
+    try:
+        report = send_program(program, lambda: open_port(args.port, args.baud), journal,
+                              port_name=args.port, confirm=None if args.yes else _ask,
+                              progress=progress, log=log, restart=args.restart)
+    finally:
+        bar.close()
+    print(f"done: job {report.job}, {len(program.steps)} steps, "
+          f"{len(program.pinch_ids)} pinches, {report.reconnects} reconnect(s)"
+          + (f", resumed at step {report.first_ordinal}" if report.resumed else ""))
+    return 0
