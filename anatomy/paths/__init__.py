@@ -1,0 +1,30 @@
+"""Landmarks and named paths (``a_b``) along the centerline network."""
+
+from ._landmarks import BESIDE_SUFFIXES, NAME_RE, Landmarks, landmarks_beside, load_landmarks
+from ._names import parse_path_name, port_number
+from ._resolve import (
+    SNAP_MM,
+    SNAP_RADII,
+    NamedPath,
+    end_points,
+    landmarks_help,
+    ports_table,
+    resolve_named_path,
+)
+
+__all__ = [
+    "BESIDE_SUFFIXES",
+    "NAME_RE",
+    "SNAP_MM",
+    "SNAP_RADII",
+    "Landmarks",
+    "NamedPath",
+    "end_points",
+    "landmarks_beside",
+    "landmarks_help",
+    "load_landmarks",
+    "parse_path_name",
+    "port_number",
+    "ports_table",
+    "resolve_named_path",
+]

@@ -1,0 +1,136 @@
+"""Landmarks: named points from a 3D Slicer markups file or a plain JSON object.
+
+- ``.mrk.json`` (3D Slicer): control points with ``label`` and ``position``; the file's
+  ``coordinateSystem`` (``LPS``, Slicer's default for files, or ``RAS``) and
+  ``coordinateUnits`` (default mm) are honoured and converted to the mesh's.
+- plain JSON ``{"ica": [x, y, z], ...}``: in the mesh's own axes and units.
+- found beside a mesh ``DIR/NAME.stl`` as ``DIR/NAME.mrk.json`` or
+  ``DIR/NAME.landmarks.json``, or given explicitly.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import LandmarkError
+from ..mesh import convert_points, normalize_system, unit_scale
+
+NAME_RE = re.compile(r"^[A-Za-z0-9-]+$")
+BESIDE_SUFFIXES = (".mrk.json", ".landmarks.json")
+# what 3D Slicer assumes when a markups file has no coordinateSystem
+MRK_DEFAULT_SYSTEM = "LPS"
+_MRK_UNITS = {"mm": "mm", "cm": "cm", "m": "m"}
+
+
+@dataclass
+class Landmarks:
+    """Named points in the mesh's axes, mm.
+
+    points : name (lower case) -> (3,) float, mm
+    source : file they came from; file_system : axes the file used
+    """
+
+    points: dict[str, np.ndarray] = field(default_factory=dict)
+    source: str = ""
+    file_system: str = ""
+
+    def names(self) -> list[str]:
+        return list(self.points)
+
+    def to_dict(self) -> dict:
+        return {"source": self.source, "file_coordinate_system": self.file_system,
+                "points_mm": {k: [round(float(x), 4) for x in p] for k, p in
+                              self.points.items()}}
+
+
+def landmarks_beside(mesh_path: str | Path) -> Path | None:
+    """``NAME.mrk.json`` or ``NAME.landmarks.json`` next to ``NAME.<ext>``, if present."""
+    p = Path(mesh_path)
+    stem = p.name[: -len(p.suffix)] if p.suffix else p.name
+    for suffix in BESIDE_SUFFIXES:
+        cand = p.with_name(stem + suffix)
+        if cand.is_file():
+            return cand
+    return None
+
+
+def _vector(path: Path, name: str, value) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = np.array([])
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise LandmarkError(f"landmarks {path}: {name!r} must be three finite numbers [x, y, z]")
+    return arr
+
+
+def load_landmarks(path: str | Path, *, mesh_system: str = "RAS", units: str = "mm"
+                   ) -> Landmarks:
+    """Read landmarks and express them in the mesh's axes, in mm.
+
+    Parameters
+    ----------
+    path : ``.mrk.json`` or plain ``.json``
+    mesh_system : "RAS" or "LPS", the mesh's axes
+    units : the mesh's units (applies to plain JSON; markups state theirs)
+
+    Raises
+    ------
+    LandmarkError
+        Unreadable file, bad JSON, or a point that is not three numbers.
+    """
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise LandmarkError(f"landmarks file {p} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LandmarkError(f"landmarks {p}: cannot read ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise LandmarkError(f"landmarks {p}: not valid JSON (line {exc.lineno}: {exc.msg})"
+                            ) from None
+    target = normalize_system(mesh_system)
+    out = Landmarks(source=str(p))
+    if isinstance(doc, dict) and isinstance(doc.get("markups"), list):
+        systems = set()
+        for node in doc["markups"]:
+            if not isinstance(node, dict):
+                continue
+            system = str(node.get("coordinateSystem") or MRK_DEFAULT_SYSTEM).upper()
+            try:
+                system = normalize_system(system)
+            except Exception:  # noqa: BLE001 - re-raised as a landmarks error below
+                raise LandmarkError(f"landmarks {p}: coordinateSystem {system!r} is not RAS "
+                                    "or LPS") from None
+            u = str(node.get("coordinateUnits") or "mm").lower()
+            if u not in _MRK_UNITS:
+                raise LandmarkError(f"landmarks {p}: coordinateUnits {u!r} not supported "
+                                    "(mm, cm, m)")
+            scale = unit_scale(_MRK_UNITS[u])
+            systems.add(system)
+            for cp in node.get("controlPoints") or []:
+                if not isinstance(cp, dict) or cp.get("positionStatus") in ("undefined",
+                                                                            "missing"):
+                    continue
+                label = str(cp.get("label") or cp.get("id") or "").strip()
+                if not label:
+                    continue
+                pos = _vector(p, label, cp.get("position")) * scale
+                out.points[label.lower()] = convert_points(pos, system, target)
+        out.file_system = "/".join(sorted(systems)) or MRK_DEFAULT_SYSTEM
+    elif isinstance(doc, dict):
+        scale = unit_scale(units)
+        for name, value in doc.items():
+            out.points[str(name).strip().lower()] = _vector(p, str(name), value) * scale
+        out.file_system = target + " (plain JSON: the mesh's axes)"
+    else:
+        raise LandmarkError(f"landmarks {p}: expected a 3D Slicer markups file or a JSON "
+                            'object like {"ica": [x, y, z], "pcom": [x, y, z]}')
+    if not out.points:
+        raise LandmarkError(f"landmarks {p}: no named points found")
+    return out

@@ -1,0 +1,20 @@
+"""The tip target on a vessel path: window, base frame, and the fit check."""
+
+from ._fit import FitCheck, clearances, fit_check
+from ._frame import SHAFT_TANGENT_MM, base_frame, shaft_direction, to_base, to_patient
+from ._window import DEFAULT_INTO_BRANCH_MM, DEFAULT_TIP_LENGTH_MM, TipWindow, tip_window
+
+__all__ = [
+    "DEFAULT_INTO_BRANCH_MM",
+    "DEFAULT_TIP_LENGTH_MM",
+    "SHAFT_TANGENT_MM",
+    "FitCheck",
+    "TipWindow",
+    "base_frame",
+    "clearances",
+    "fit_check",
+    "shaft_direction",
+    "tip_window",
+    "to_base",
+    "to_patient",
+]
