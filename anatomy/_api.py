@@ -166,49 +166,48 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
 
         mesh_path = bundled_mesh_path()
     mesh_path = Path(mesh_path)
-    bar = _progress(progress)
-    vessel = load_vessel(mesh_path, units=units, coords=coords, keep=keep)
-    bar.update(1)
-    marks = _choose_landmarks(mesh_path, landmarks, vessel, units)
-    mesh_name = mesh_path.name[: -len(mesh_path.suffix)] if mesh_path.suffix else mesh_path.name
-    # check the names before the long step
-    ends = end_points(path, marks, vessel.ports, mesh_name)
-    (_a, pa, ka) = ends[0]
-    inlet = ka if ka is not None else _inlet_near(pa, vessel)
-    seeds = None
-    if len(vessel.ports) < 2:
-        if marks is None:
-            raise CenterlineError(f"{mesh_path}: the mesh has {len(vessel.ports)} open end(s); "
-                                  "give landmarks at the vessel ends (--landmarks) so the "
-                                  "centerlines have end points")
-        seeds = list(marks.points.values())
-    if centerlines is not None:
-        network = read_centerlines(centerlines, units=units, ports=vessel.ports, inlet=inlet)
-    else:
-        network = extract_centerlines(vessel, backend=backend, inlet=inlet, seeds=seeds,
-                                      progress=progress)
-    bar.update(1)
-    dropped = ""
-    if vessel.report.dropped_faces:
-        dropped = (f" (the mesh had {vessel.report.components} disconnected pieces and only "
-                   "the largest is used)")
-    named = resolve_named_path(network, path, marks, vessel.ports, mesh_name=mesh_name,
-                               dropped_note=dropped)
-    win = tip_window(named.path, tip_length_mm=tip_length_mm, window_end_mm=window_end_mm,
-                     into_branch_mm=into_branch_mm)
-    bar.update(1)
-    pts, s = named.path.points, named.path.s
-    keep_mask = (s > win.s_start) & (s < win.s_end)
-    window_pts = np.vstack([
-        [np.interp(win.s_start, s, pts[:, k]) for k in range(3)], pts[keep_mask],
-        [np.interp(win.s_end, s, pts[:, k]) for k in range(3)]])
-    patient, _ = resample(window_pts, spacing_mm)
-    shaft = shaft_direction(pts, s, win.s_start)
-    T = base_frame(patient[0], shaft, patient[-1])
-    base = to_base(T, patient)
-    base[0] = 0.0
-    bar.update(1)
-    bar.close()
+    with _progress(progress) as bar:
+        vessel = load_vessel(mesh_path, units=units, coords=coords, keep=keep)
+        bar.update(1)
+        marks = _choose_landmarks(mesh_path, landmarks, vessel, units)
+        mesh_name = mesh_path.name[: -len(mesh_path.suffix)] if mesh_path.suffix else mesh_path.name
+        # check the names before the long step
+        ends = end_points(path, marks, vessel.ports, mesh_name)
+        (_a, pa, ka) = ends[0]
+        inlet = ka if ka is not None else _inlet_near(pa, vessel)
+        seeds = None
+        if len(vessel.ports) < 2:
+            if marks is None:
+                raise CenterlineError(f"{mesh_path}: the mesh has {len(vessel.ports)} open end(s); "
+                                      "give landmarks at the vessel ends (--landmarks) so the "
+                                      "centerlines have end points")
+            seeds = list(marks.points.values())
+        if centerlines is not None:
+            network = read_centerlines(centerlines, units=units, ports=vessel.ports, inlet=inlet)
+        else:
+            network = extract_centerlines(vessel, backend=backend, inlet=inlet, seeds=seeds,
+                                          progress=progress)
+        bar.update(1)
+        dropped = ""
+        if vessel.report.dropped_faces:
+            dropped = (f" (the mesh had {vessel.report.components} disconnected pieces and only "
+                       "the largest is used)")
+        named = resolve_named_path(network, path, marks, vessel.ports, mesh_name=mesh_name,
+                                   dropped_note=dropped)
+        win = tip_window(named.path, tip_length_mm=tip_length_mm, window_end_mm=window_end_mm,
+                         into_branch_mm=into_branch_mm)
+        bar.update(1)
+        pts, s = named.path.points, named.path.s
+        keep_mask = (s > win.s_start) & (s < win.s_end)
+        window_pts = np.vstack([
+            [np.interp(win.s_start, s, pts[:, k]) for k in range(3)], pts[keep_mask],
+            [np.interp(win.s_end, s, pts[:, k]) for k in range(3)]])
+        patient, _ = resample(window_pts, spacing_mm)
+        shaft = shaft_direction(pts, s, win.s_start)
+        T = base_frame(patient[0], shaft, patient[-1])
+        base = to_base(T, patient)
+        base[0] = 0.0
+        bar.update(1)
     prov = {"vessel": vessel.provenance(), "centerlines": network.summary(),
             "path": named.to_dict(), "window": win.to_dict(),
             "tip_length_mm": float(tip_length_mm), "into_branch_mm": float(into_branch_mm),
