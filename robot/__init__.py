@@ -11,7 +11,7 @@
   (journal, resume, reboot detection, e-stop);
 - virtual robot: :class:`VirtualBenchHardware`, :class:`VirtualFirmware`,
   :class:`VirtualBench` (in-process, fault injection), :func:`serve_tcp`,
-  :func:`serve_pty`.
+  :func:`serve_pty`; :func:`run_schedule` runs one seeded fault schedule.
 
 The protocol is specified in ``docs/protocol.md``.
 """
@@ -47,6 +47,7 @@ from ._firmware_sim import (
     VirtualBenchHardware,
     VirtualFirmware,
 )
+from ._harness import ScheduleResult, run_schedule
 from ._journal import Journal, JournalState
 from ._link import ConnectionLostError, Hello, Link, LinkStats, LinkTimeouts, clear_hupcl, open_port
 from ._plan import CheckedPlan, check_plan, read_plan
@@ -60,6 +61,7 @@ from ._protocol import (
     encode_frame,
     encode_reply,
 )
+from ._schema import plan_schema
 from ._sender import SendReport, send_program
 from ._sim_transport import (
     FaultInjector,
@@ -110,6 +112,7 @@ __all__ = [
     "ProtocolError",
     "RobotError",
     "RobotProfile",
+    "ScheduleResult",
     "SegmentTable",
     "SendCancelledError",
     "SendReport",
@@ -135,7 +138,9 @@ __all__ = [
     "open_pty",
     "parse_profile",
     "plan_rolls",
+    "plan_schema",
     "read_plan",
+    "run_schedule",
     "send_program",
     "serve_pty",
     "serve_tcp",
