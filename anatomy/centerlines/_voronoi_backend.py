@@ -123,8 +123,9 @@ def extract_voronoi(vessel: VesselMesh, *, inlet: int | None = None,
                 continue
             old = np.array(sorted(known), dtype=np.int64)
             d_old, j = cKDTree(graph.centres[old]).query(graph.centres[new])
-            near = d_old < _DUPLICATE_RING_FRACTION * graph.radii[old[j]]
-            if near.mean() > 0.8:
+            rel = d_old / np.maximum(graph.radii[old[j]], 1e-12)
+            if rel.max() < 1.0 or np.mean(rel < _DUPLICATE_RING_FRACTION) > 0.5:
+                # the new part runs along known branches: a duplicate, not a ring
                 continue
             paths.append(ring)
             known |= set(new.tolist())

@@ -96,6 +96,9 @@ def repair_surface(vertices: np.ndarray, faces: np.ndarray, *, keep: str = "larg
     mesh.update_faces(keep_mask)
     mesh.remove_unreferenced_vertices()
 
+    # counted before splitting: trimesh's face adjacency ignores non-manifold edges, so a
+    # fin on such an edge would otherwise look like a separate piece
+    rep.non_manifold_edges = count_non_manifold_edges(np.asarray(mesh.faces))
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, len(mesh.faces))
     counts = np.bincount(labels)
     rep.components = int(len(counts))
@@ -107,7 +110,6 @@ def repair_surface(vertices: np.ndarray, faces: np.ndarray, *, keep: str = "larg
         rep.notes.append(f"the mesh has {rep.components} disconnected pieces; kept the "
                          f"largest ({int(counts[big])} faces), dropped {rep.dropped_faces} "
                          "faces")
-    rep.non_manifold_edges = count_non_manifold_edges(np.asarray(mesh.faces))
     if rep.non_manifold_edges:
         rep.notes.append(f"{rep.non_manifold_edges} non-manifold edges (shared by more than "
                          "two faces); centerlines may be unreliable near them")

@@ -56,13 +56,13 @@ def test_closed_mesh_without_seeds_is_an_error():
         extract_centerlines(vessel)
 
 
-def test_capped_mesh_with_landmark_seeds():
-    closed = trimesh.creation.cylinder(radius=1.0, height=10.0, sections=48)
-    closed = closed.subdivide().subdivide()
-    vessel = surface_from_arrays(closed.vertices, closed.faces)
-    net = extract_centerlines(vessel, seeds=[np.array([0, 0, -4.0]), np.array([0, 0, 4.0])])
+def test_capped_mesh_with_landmark_seeds(make_tube):
+    m = make_tube(1.0, 20.0, n_around=32, n_along=60)
+    vc, fc, _ = surface_from_arrays(m.vertices, m.faces).capped()
+    vessel = surface_from_arrays(vc, fc)  # a closed (capped) tube: no ports
+    assert vessel.ports == []
+    net = extract_centerlines(vessel, seeds=[np.array([0, 0, 3.0]), np.array([0, 0, 17.0])])
     pts = np.vstack([b.points for b in net.branches])
-    # near the flat caps the medial axis fans out; in the middle it is the axis
-    mid = np.abs(pts[:, 2]) < 3.0
-    assert np.abs(pts[mid, :2]).max() < 0.1
-    assert pts[:, 2].max() - pts[:, 2].min() > 6.0
+    assert np.abs(pts[:, :2]).max() < 0.05
+    assert pts[:, 2].min() == pytest.approx(3.0, abs=0.5)
+    assert pts[:, 2].max() == pytest.approx(17.0, abs=0.5)
