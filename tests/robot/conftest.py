@@ -19,10 +19,10 @@ class PlanBuilder:
     def __init__(self, profile: RobotProfile) -> None:
         self.profile = profile
 
-    def doc(self, commands: plancore.CommandSequence, profile: RobotProfile | None = None,
+    def doc(self, commands: plancore.CommandSequence, robot_profile: RobotProfile | None = None,
             **extra) -> dict:
-        """A sealed plan for ``profile`` (its limits and default calibration)."""
-        prof = profile or self.profile
+        """A sealed plan for ``robot_profile`` (its limits and default calibration)."""
+        prof = robot_profile or self.profile
         cal = prof.calibration()
         wire = plancore.Wire(tip_length_mm=max(20.0, 2.0 * commands.n),
                              segment_length_mm=2.0, n_segments=commands.n)
@@ -32,8 +32,8 @@ class PlanBuilder:
         return seal(body)
 
     def program(self, commands: plancore.CommandSequence,
-                profile: RobotProfile | None = None, **extra) -> Program:
-        prof = profile or self.profile
+                robot_profile: RobotProfile | None = None, **extra) -> Program:
+        prof = robot_profile or self.profile
         return compile_plan(check_plan(self.doc(commands, prof, **extra), prof), prof)
 
 
