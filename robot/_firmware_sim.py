@@ -290,10 +290,15 @@ class VirtualFirmware:
         self._pending_seq = 0
         self._next_keepalive = 0.0
         self._out.clear()
+        self._reboot_requested = False
         self.hw.zero_counters()
         self._emit(f"start boot={self.boot_id} proto={PROTOCOL_VERSION}")
 
     reboot = boot
+
+    def request_reboot(self) -> None:
+        """Reboot right after the frame being handled (its reply is lost), e.g. a brown-out."""
+        self._reboot_requested = True
 
     @property
     def state(self) -> str:
@@ -360,6 +365,9 @@ class VirtualFirmware:
             self._finish_pending()
         while self._queue and self._busy_until is None:
             self._handle(self._queue.popleft())
+            if self._reboot_requested:
+                self.boot()
+                return
 
     def _finish_pending(self) -> None:
         if self._pending is not None:

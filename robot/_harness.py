@@ -40,6 +40,7 @@ class ScheduleResult:
     out_of_order : the record is not a prefix-ordered copy of the expected list
     pinches_after_reboot : pinches applied after the firmware rebooted
     host_runs : hosts started (1 + restarts from the journal)
+    host_writes : frames (and resync newlines) the hosts wrote
     counts : faults injected by kind
     message : the error that stopped the host, if any
     hardware : the bench (wire shape, records)
@@ -53,6 +54,7 @@ class ScheduleResult:
     out_of_order: bool
     pinches_after_reboot: int
     host_runs: int
+    host_writes: int
     counts: Counter[str]
     message: str = ""
     hardware: VirtualBenchHardware | None = field(default=None, repr=False)
@@ -107,4 +109,5 @@ def run_schedule(program: Program, spec: FaultSpec, seed: int, journal_path: os.
     return ScheduleResult(outcome=outcome, applied=applied, expected=expected,
                           applied_twice=twice, skipped=skipped, out_of_order=out_of_order,
                           pinches_after_reboot=after, host_runs=runs,
+                          host_writes=bench.host_writes,
                           counts=Counter(bench.counts), message=message, hardware=hw)

@@ -106,8 +106,11 @@ class FaultInjector:
             self._cuts.discard(ordinal)
             self._cut_pending = True
         if ordinal == self._reboot_at:
+            # reboot before the firmware handles anything else (the step's reply is lost)
             self._reboot_at = None
             self._reboot_pending = True
+            self.counts["reboots"] += 1
+            self.fw.request_reboot()
 
     def mangle(self, data: bytes) -> bytes:
         """``data`` after seeded drops, duplications and corruptions (per byte)."""
@@ -134,9 +137,7 @@ class FaultInjector:
         cut = False
         if self._reboot_pending:
             self._reboot_pending = False
-            self.counts["reboots"] += 1
-            self.fw.reboot()
-            if cut_on_reboot:
+            if cut_on_reboot:  # a USB board vanishes from the bus while it restarts
                 self.fw.discard_output()
                 cut = True
         if self._cut_pending:
