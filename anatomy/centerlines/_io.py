@@ -14,7 +14,7 @@ from plancore.fileio import write_atomic
 
 from .._errors import CenterlineError
 from ..mesh import Port, unit_scale
-from ._merge import network_from_polylines
+from ._merge import is_branch_structured, network_from_branches, network_from_polylines
 from ._network import CenterlineNetwork
 
 RADIUS_ARRAY_NAMES = ("MaximumInscribedSphereRadius", "Radius", "radius")
@@ -123,7 +123,10 @@ def read_centerlines(path: str | Path, *, units: str = "mm", ports: list[Port] |
     else:
         raise CenterlineError(f"centerlines {p}: unknown format {suffix!r}; use .csv or .vtp")
     lines = [(pt * scale, r * scale) for pt, r in lines]
-    return network_from_polylines(lines, ports=ports, backend=f"file:{p.name}", inlet=inlet)
+    # files of branches (this tool's, vmtkBranchExtractor's split output) keep their
+    # topology; overlapping lines (vmtkCenterlines' inlet-to-outlet lines) are merged
+    build = network_from_branches if is_branch_structured(lines) else network_from_polylines
+    return build(lines, ports=ports, backend=f"file:{p.name}", inlet=inlet)
 
 
 def write_centerlines_csv(path: str | Path, network: CenterlineNetwork) -> Path:

@@ -152,3 +152,48 @@ def label_port_ends(net: CenterlineNetwork, ports: list[Port]) -> None:
                 best, best_d = n, d
         if best is not None and best_d <= 2.0 * p.radius + 1e-9:
             best.port = p.index
+
+
+# endpoints closer than this (mm) are the same node in a branch-structured file
+_SAME_NODE_MM = 1e-3
+# a line whose interior runs within SHARED_FRACTION_OF_RADIUS * r of another line over more
+# than this fraction of its points overlaps it: the file is VMTK-style, not split
+_OVERLAP_FRACTION = 0.2
+
+
+def is_branch_structured(lines: list[tuple[np.ndarray, np.ndarray]]) -> bool:
+    """Whether the lines are already branches (meeting only at their end points)."""
+    if len(lines) < 2:
+        return True
+    for i, (pts, rad) in enumerate(lines):
+        others = np.vstack([p for j, (p, _r) in enumerate(lines) if j != i])
+        d, _ = cKDTree(others).query(pts)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        # leave out two radii at each end, where branches meet
+        inner = (s > 2 * rad[0]) & (s < s[-1] - 2 * rad[-1])
+        if inner.any() and np.mean(d[inner] < SHARED_FRACTION_OF_RADIUS * rad[inner]) \
+                > _OVERLAP_FRACTION:
+            return False
+    return True
+
+
+def network_from_branches(lines: list[tuple[np.ndarray, np.ndarray]], *,
+                          ports: list[Port] | None = None, backend: str = "",
+                          inlet: int | None = None) -> CenterlineNetwork:
+    """A network from lines that are branches: coincident end points are one node."""
+    ends = np.vstack([np.stack([p[0], p[-1]]) for p, _ in lines])
+    tree = cKDTree(ends)
+    label = -np.ones(len(ends), dtype=np.int64)
+    nodes: list[Node] = []
+    for i in range(len(ends)):
+        if label[i] >= 0:
+            continue
+        group = tree.query_ball_point(ends[i], _SAME_NODE_MM)
+        label[group] = len(nodes)
+        nodes.append(Node(len(nodes), ends[i].copy()))
+    branches = [Branch(k, int(label[2 * k]), int(label[2 * k + 1]), p, r)
+                for k, (p, r) in enumerate(lines)]
+    net = CenterlineNetwork(nodes, branches, list(ports or []), inlet, backend)
+    if ports:
+        label_port_ends(net, ports)
+    return net
