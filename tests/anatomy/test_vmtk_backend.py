@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from anatomy import BackendUnavailableError
@@ -22,7 +23,7 @@ def test_vmtk_backend_agrees_with_the_builtin(shared_data):
         ref = port_path(theirs, 0, target)
         radii = [b.radii for b in theirs.branches]
         r_min = min(float(r.min()) for r in radii)
-        c = compare_line(ref, [r_min] * len(ref), port_path(ours, 0, target))
+        c = compare_line(ref, np.full(len(ref), r_min), port_path(ours, 0, target))
         assert c.mean <= 0.1
         assert abs(c.length_error) <= 0.02
 
