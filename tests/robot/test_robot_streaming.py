@@ -17,6 +17,8 @@ from robot import (
     VirtualBench,
     VirtualBenchHardware,
     VirtualFirmware,
+    check_plan,
+    compile_plan,
     default_profile_text,
     open_port,
     open_pty,
@@ -143,3 +145,15 @@ def test_streaming_over_a_pty(build, tmp_path):
         os.close(slave)
     np.testing.assert_allclose(hw.wire.shape(), prog.plan.document["predicted_points_mm"],
                                atol=1e-9)
+
+
+def test_a_planner_plan_runs_on_the_virtual_robot(profile, tmp_path):
+    planner = pytest.importorskip("plancore.planner", reason="the planner is not in this tree")
+    cal = profile.calibration()
+    target = plancore.predict_shape(plancore.paper_shape("Helix"), cal)
+    result = planner.plan_tip(target, calibration=cal, limits=profile.hardware_limits(),
+                              rng=np.random.default_rng(0), provenance={"file": "helix"})
+    doc = plancore.loads_plan(plancore.dumps_plan(result.to_document()))
+    prog = compile_plan(check_plan(doc, profile), profile)
+    hw = _stream(prog, tmp_path)
+    np.testing.assert_allclose(hw.wire.shape(), doc["predicted_points_mm"], rtol=0, atol=1e-9)
