@@ -12,6 +12,7 @@ import pytest
 import plancore
 from plancore.execution import ExecutionNoise, execute
 from robot import (
+    FirmwareSettings,
     LinkTimeouts,
     ManualClock,
     VirtualBench,
@@ -157,3 +158,20 @@ def test_a_planner_plan_runs_on_the_virtual_robot(profile, tmp_path):
     prog = compile_plan(check_plan(doc, profile), profile)
     hw = _stream(prog, tmp_path)
     np.testing.assert_allclose(hw.wire.shape(), doc["predicted_points_mm"], rtol=0, atol=1e-9)
+
+
+def test_long_steps_keep_the_link_alive_with_busy(build, tmp_path):
+    # motion in simulated real time: the load step alone takes longer than the ack timeout
+    prog = build.program(plancore.paper_shape("C", n=3))
+    assert max(s.duration_s for s in prog.steps) > LinkTimeouts().ack_s
+    clock = ManualClock()
+    hw = VirtualBenchHardware(prog.profile)
+    fw = VirtualFirmware(hw, clock=clock, rng=np.random.default_rng(1),
+                         settings=FirmwareSettings(time_scale=1.0, keepalive_s=0.5))
+    bench = VirtualBench(fw, clock=clock)
+    report = send_program(prog, bench.open_port, tmp_path / "p.journal", clock=clock)
+    assert report.completed and report.reconnects == 0
+    assert report.stats.busy > 0 and report.stats.timeouts == 0 and report.stats.resends == 0
+    # the simulated clock ran at least as long as the motions take
+    assert clock.now() >= prog.duration_s
+    assert [p.step_id for p in hw.pinches] == list(prog.pinch_ids)
