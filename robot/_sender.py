@@ -210,6 +210,10 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
         journal.finish()
         report.completed = True
         return report
+    except ConnectionLostError as exc:
+        # lost outside the streaming loop (during JOB or SET): the job stays resumable
+        raise LinkError(f"lost the robot at {port_name} ({exc}); the job is saved in "
+                        f"{journal.path}: run the same command again to resume") from None
     except KeyboardInterrupt:
         if session.link is not None:
             session.link.send_estop()
