@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .._errors import BackendUnavailableError
+from .._errors import BackendUnavailableError, CenterlineError
 from ..mesh import VesselMesh
 from ._merge import network_from_polylines
 from ._network import CenterlineNetwork
@@ -73,6 +73,7 @@ class VmtkRun:
     seconds: float
     vmtk_version: str
     vtk_version: str
+    target_ports: list[int]  # port index of each line's target, in line order
 
 
 def run_vmtk_centerlines(vessel: VesselMesh, inlet: int, *, python: str | None = None
@@ -106,9 +107,16 @@ def run_vmtk_centerlines(vessel: VesselMesh, inlet: int, *, python: str | None =
             tail = (r.stderr or r.stdout).strip().splitlines()[-1:] or ["no output"]
             raise BackendUnavailableError(f"vmtkCenterlines failed: {tail[0][:200]}")
         data = json.loads(ans.read_text(encoding="utf-8"))
-    lines = [(np.array(ln["points"], dtype=float), np.array(ln["radius"], dtype=float))
-             for ln in data["lines"] if len(ln["points"]) >= 2]
-    return VmtkRun(lines, float(data["seconds"]), data["vmtk_version"], data["vtk_version"])
+    # vmtkCenterlines writes one line per target seed, in the order the targets were given
+    targets = [p.index for p in vessel.ports if p.index != inlet]
+    lines, kept = [], []
+    for ln, t in zip(data["lines"], targets, strict=False):
+        if len(ln["points"]) >= 2:
+            lines.append((np.array(ln["points"], dtype=float),
+                          np.array(ln["radius"], dtype=float)))
+            kept.append(t)
+    return VmtkRun(lines, float(data["seconds"]), data["vmtk_version"], data["vtk_version"],
+                   kept)
 
 
 def extract_vmtk(vessel: VesselMesh, *, inlet: int | None = None, python: str | None = None
@@ -118,4 +126,17 @@ def extract_vmtk(vessel: VesselMesh, *, inlet: int | None = None, python: str | 
         raise BackendUnavailableError("the VMTK backend needs at least two open vessel ends")
     start = 0 if inlet is None else inlet
     run = run_vmtk_centerlines(vessel, start, python=python)
+    src = vessel.ports[start]
+    short = []
+    for (pts, _r), t in zip(run.lines, run.target_ports, strict=True):
+        tgt = vessel.ports[t]
+        if (np.linalg.norm(pts[0] - src.centre) > 2 * src.radius + 1.0
+                or np.linalg.norm(pts[-1] - tgt.centre) > 2 * tgt.radius + 1.0):
+            short.append(tgt.name)
+    missing = [p.name for p in vessel.ports
+               if p.index != start and p.index not in run.target_ports]
+    if short or missing:
+        raise CenterlineError(f"vmtkCenterlines did not connect {src.name} to "
+                              f"{', '.join(short + missing)} (its backtracking stops short, "
+                              "e.g. on rings); use the built-in backend (voronoi)")
     return network_from_polylines(run.lines, ports=vessel.ports, backend="vmtk", inlet=start)
