@@ -76,6 +76,7 @@ def read_lines_vtp(path: str | Path) -> Lines:
     if not p.is_file():
         raise CenterlineError(f"centerlines {p} does not exist")
     vtk, vtk_to_numpy = _import_vtk()
+    vtk.vtkObject.GlobalWarningDisplayOff()  # our own error names a broken file
     reader = vtk.vtkXMLPolyDataReader() if p.suffix.lower() == ".vtp" else vtk.vtkPolyDataReader()
     reader.SetFileName(str(p))
     reader.Update()

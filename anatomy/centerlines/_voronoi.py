@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import igl
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import Delaunay
+from scipy.spatial import Delaunay, QhullError
 
 from .._errors import CenterlineError
 
@@ -124,7 +124,7 @@ def interior_voronoi(points: np.ndarray, faces: np.ndarray) -> VoronoiGraph:
     pts = np.ascontiguousarray(points, dtype=float)
     try:
         tri = Delaunay(pts)
-    except Exception as exc:  # noqa: BLE001 - qhull raises its own error types
+    except (QhullError, ValueError) as exc:
         raise CenterlineError(f"Delaunay tetrahedralization failed ({exc}); is the mesh "
                               "flat or tiny?") from None
     simplices = tri.simplices.astype(np.int64)

@@ -38,6 +38,8 @@ def _field_space(poly) -> str | None:
 def read_with_vtk(path: Path) -> RawMesh:
     """Read polygonal data, triangulate it, and return its points and triangles."""
     vtk = import_vtk()
+    # broken files are reported by our own error, not by vtk's output window
+    vtk.vtkObject.GlobalWarningDisplayOff()
     if path.suffix.lower() == ".vtp":
         reader = vtk.vtkXMLPolyDataReader()
     else:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._errors import LandmarkError
+from .._errors import CoordinateSystemError, LandmarkError
 from ..mesh import convert_points, normalize_system, unit_scale
 
 NAME_RE = re.compile(r"^[A-Za-z0-9-]+$")
@@ -104,7 +104,7 @@ def load_landmarks(path: str | Path, *, mesh_system: str = "RAS", units: str = "
             system = str(node.get("coordinateSystem") or MRK_DEFAULT_SYSTEM).upper()
             try:
                 system = normalize_system(system)
-            except Exception:  # noqa: BLE001 - re-raised as a landmarks error below
+            except CoordinateSystemError:
                 raise LandmarkError(f"landmarks {p}: coordinateSystem {system!r} is not RAS "
                                     "or LPS") from None
             u = str(node.get("coordinateUnits") or "mm").lower()

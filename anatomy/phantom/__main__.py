@@ -20,7 +20,12 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     from ._build import build_phantom  # noqa: PLC0415
 
-    paths = build_phantom(args.out, cow_layout(args.siphon, args.genu_radius, args.pcom))
+    try:
+        layout = cow_layout(args.siphon, args.genu_radius, args.pcom)
+        paths = build_phantom(args.out, layout)
+    except (ValueError, RuntimeError) as exc:  # bad geometry parameters, no manifold3d
+        print(f"python -m anatomy.phantom: error: {exc}", file=sys.stderr)
+        return 2
     for kind, path in paths.items():
         print(f"{kind:9s} {path}  ({path.stat().st_size} bytes)")
     return 0

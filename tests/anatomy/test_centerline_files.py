@@ -86,3 +86,29 @@ def test_vmtk_reference_vtp_reads_as_a_tree(shared_data):
     ends = [n for n in net.nodes if net.degree(n.id) == 1]
     assert len(ends) == 9  # the inlet and eight outlets
     assert net.n_rings() == 0
+
+
+@pytest.mark.skipif(not vtk_available(), reason="the optional vtk package is not installed")
+def test_broken_vtp_files(tmp_path):
+    from anatomy import MeshFileError
+    from anatomy.mesh import load_vessel
+
+    bad = tmp_path / "broken.vtp"
+    bad.write_text("<VTKFile type='PolyData'><PolyData><Piece")
+    with pytest.raises(CenterlineError, match="no polylines"):
+        read_centerlines(bad)
+    with pytest.raises(MeshFileError, match="broken.vtp"):
+        load_vessel(bad)
+
+
+def test_vtp_mesh_matches_its_stl_copy(shared_data):
+    if not vtk_available():
+        pytest.skip("the optional vtk package is not installed")
+    from anatomy.mesh import load_vessel
+
+    meshes, _ = shared_data
+    a = load_vessel(meshes / "aneurisk_c0015_artery.vtp")
+    b = load_vessel(meshes / "aneurisk_c0015_artery.stl")
+    assert len(a.ports) == len(b.ports) == 3
+    for p, q in zip(a.ports, b.ports, strict=True):
+        np.testing.assert_allclose(p.centre, q.centre, atol=0.02)
