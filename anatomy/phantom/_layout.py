@@ -126,8 +126,9 @@ def _left_side(siphon: str, genu_radius_mm: float | None, pcom: str) -> tuple[
     ica_pts = [P0, G4, G3, G2]
     ica_r = [5.0, 4.0, 4.0]
     if s_offset:
-        ica_pts.append(0.5 * (G2 + G1) + np.array([0.0, 0.0, s_offset]))
-        ica_r.append(6.0)
+        # S type: the horizontal segment climbs and drops again before the genu
+        ica_pts.append(0.65 * G2 + 0.35 * G1 + np.array([0.0, 0.0, s_offset]))
+        ica_r.append(3.0)
     ica_pts += [G1, PC, TE, M1]
     ica_r += [genu_r, 3.0, 3.0]
     ica_curve = FilletCurve(np.array(ica_pts), ica_r)

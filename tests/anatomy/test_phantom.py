@@ -87,3 +87,32 @@ def test_regeneration_reproduces_the_bundle(tmp_path):
     assert len(a.faces) == len(b.faces)
     np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(b.vertices, axis=0),
                                atol=1e-5)
+
+
+@pytest.mark.parametrize("siphon", ["U", "V", "C", "S"])
+def test_siphon_variants_are_smooth_and_keep_the_distal_nodes(siphon):
+    lay = cow_layout(siphon=siphon)
+    ica = lay.vessel("ica").curve
+    s = np.linspace(0.0, ica.length, 4001)
+    t = ica.tangent(s)
+    # C1: the tangent turns by at most curvature * step between samples
+    step = s[1] - s[0]
+    turn = np.arccos(np.clip(np.einsum("ij,ij->i", t[1:], t[:-1]), -1, 1))
+    assert turn.max() <= step * ica.curvature(s).max() + 1e-9
+    # the numeric derivative of the points is the tangent
+    dp = np.diff(ica.point(s), axis=0) / step
+    np.testing.assert_allclose(dp, 0.5 * (t[1:] + t[:-1]), atol=2e-3)
+    # the genu's arc ends exactly at the ophthalmic origin of the layout
+    o = next(j.position for j in lay.junctions if j.name == "ophthalmic-origin")
+    np.testing.assert_allclose(o, [-10.0, 16.5, 0.5], atol=1e-9)
+
+
+@pytest.mark.parametrize(("variant", "check"), [
+    ("hypoplastic", lambda pcom, p1: 2 * pcom < 1.0),
+    ("fetal", lambda pcom, p1: pcom >= p1),
+    ("normal", lambda pcom, p1: 1.0 <= 2 * pcom <= 2.0)])
+def test_pcom_variants(variant, check):
+    lay = cow_layout(pcom=variant)
+    pcom = float(lay.vessel("pcom").radius(0.0))
+    p1 = float(lay.vessel("pca").radius(0.0))
+    assert check(pcom, p1)
