@@ -122,6 +122,13 @@ class FilletCurve:
 
     def nearest_s(self, point: np.ndarray, step: float = 0.01) -> float:
         """Arc length of the curve point nearest to ``point`` (to ``step`` mm, refined)."""
+        q = np.asarray(point, dtype=float)
         s = np.linspace(0.0, self.length, max(int(self.length / step), 2) + 1)
-        d = np.linalg.norm(self.point(s) - np.asarray(point, dtype=float), axis=1)
-        return float(s[int(np.argmin(d))])
+        d = np.linalg.norm(self.point(s) - q, axis=1)
+        best = float(s[int(np.argmin(d))])
+        # refine: move along the tangent to the foot of the perpendicular (exact on lines,
+        # quadratically convergent on arcs)
+        for _ in range(8):
+            best = float(np.clip(best + (q - self.point(best)) @ self.tangent(best), 0.0,
+                                 self.length))
+        return best

@@ -126,9 +126,11 @@ def _left_side(siphon: str, genu_radius_mm: float | None, pcom: str) -> tuple[
     ica_pts = [P0, G4, G3, G2]
     ica_r = [5.0, 4.0, 4.0]
     if s_offset:
-        # S type: the horizontal segment climbs and drops again before the genu
-        ica_pts.append(0.65 * G2 + 0.35 * G1 + np.array([0.0, 0.0, s_offset]))
-        ica_r.append(3.0)
+        # S type: the horizontal segment climbs and drops back onto its line 9 mm before
+        # the genu, so that the genu (and its arc ending at O) is unchanged
+        up = np.array([0.0, 0.0, s_offset])
+        ica_pts += [G1 + 14.0 * h + up, G1 + 9.0 * h]
+        ica_r += [2.5, 2.5]
     ica_pts += [G1, PC, TE, M1]
     ica_r += [genu_r, 3.0, 3.0]
     ica_curve = FilletCurve(np.array(ica_pts), ica_r)
