@@ -1,0 +1,244 @@
+"""Batch benchmarks behind ``plan-tip bench``, callable from Python.
+
+Three parts, each a plain function returning JSON-ready data:
+
+- :func:`round_trips`: plan the model's own shapes (C, S, Angled, Hook, Helix); the
+  planner should recover the commands, with error ~0;
+- :func:`open_loop`: the paper's Table I by simulated open-loop execution
+  (:mod:`plancore.paper_validation`): the execution-noise model fitted to the table,
+  beside the paper's numbers and the bias-only table;
+- :func:`anatomy_targets`: plan the tips of the phantom's named paths and of the real
+  meshes' port-to-port paths, with the wall-clearance check.
+
+Work items are top-level functions of picklable arguments so that ``map_fn`` can be a
+process pool's ``map`` (``plan-tip bench --jobs N``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from plancore import Calibration, HardwareLimits, TipplanError, paper_shape, predict_shape
+from plancore.paper_validation import (
+    bias_only_table,
+    fit_execution_noise,
+    format_fit,
+    format_table_i,
+    paper_table_i,
+    table_rms,
+)
+from plancore.planner import plan_tip
+
+MapFn = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
+ProgressFn = Callable[[int], Any]
+
+ROUND_TRIP_SHAPES = ("C", "S", "Angled", "Hook", "Helix")
+PHANTOM_PATHS = ("ica_pcom", "ica_mca", "ica_aca", "ica-r_pcom-r", "ica-r_mca-r", "ica-r_aca-r")
+# the real meshes of ../shared/data/meshes and their units (the README there says which)
+REAL_MESH_UNITS = {
+    "cerebral_ica_tree.stl": "mm",
+    "aneurisk_c0015_artery.stl": "mm",
+    "aorta_open_ends.stl": "mm",
+    "carotid_bifurcation_metres.stl": "m",
+}
+
+
+# ---------------------------------------------------------------- model round trips --
+@dataclass(frozen=True)
+class _RoundTripTask:
+    shape: str
+    calibration: Calibration
+    limits: HardwareLimits
+    n: int
+    pinches: int
+    segment_length_mm: float
+
+
+def _round_trip(task: _RoundTripTask) -> dict[str, Any]:
+    commands = paper_shape(task.shape, n=task.n, pinches=task.pinches,
+                           segment_length_mm=task.segment_length_mm)
+    target = predict_shape(commands, task.calibration)
+    plan = plan_tip(target, calibration=task.calibration, limits=task.limits,
+                    segment_length_mm=task.segment_length_mm)
+    e = plan.errors
+    return {"shape": task.shape, "counts_planned": list(commands.counts),
+            "counts_found": list(plan.counts), "same_counts": plan.counts == commands.counts,
+            "min_mm": e.min, "max_mm": e.max, "mean_mm": e.mean, "rms_mm": e.rms,
+            "plan_time_s": plan.wall_time_s}
+
+
+def round_trips(calibration: Calibration, limits: HardwareLimits, *,
+                shapes: Sequence[str] = ROUND_TRIP_SHAPES, n: int = 10, pinches: int = 1,
+                segment_length_mm: float = 2.0, map_fn: MapFn = map,
+                progress: ProgressFn | None = None) -> list[dict[str, Any]]:
+    """Plan each paper shape's own predicted polyline; one result row per shape."""
+    tasks = [_RoundTripTask(s, calibration, limits, n, pinches, segment_length_mm)
+             for s in shapes]
+    rows = []
+    for row in map_fn(_round_trip, tasks):
+        rows.append(row)
+        if progress is not None:
+            progress(1)
+    return rows
+
+
+# ------------------------------------------------------------ simulated open loop ----
+def _fit_seed(args: tuple[int, int, tuple[str, ...]]) -> Any:
+    seed, n_wires, shapes = args
+    return fit_execution_noise(rng=np.random.default_rng(seed), n_wires=n_wires,
+                               shapes=list(shapes), label=f"fit seed {seed}")
+
+
+def open_loop(*, seeds: Sequence[int] = (0,), n_wires: int = 1000,
+              shapes: Sequence[str] = ("C", "S", "Angled", "Hook"), map_fn: MapFn = map,
+              progress: ProgressFn | None = None) -> dict[str, Any]:
+    """Fit the execution noise to Table I (one fit per seed) and compare with the paper.
+
+    Returns a dict with the paper's table, the bias-only table, the first seed's fit
+    (``fit``, a :class:`plancore.paper_validation.NoiseFit`), the spread of the fitted
+    parameters over seeds, and the text tables.
+    """
+    paper = paper_table_i()
+    table_shapes = tuple(s for s in shapes if s in ("C", "S", "Angled", "Hook"))
+    if not table_shapes:
+        raise TipplanError("bench: the open-loop part needs at least one of C, S, Angled, "
+                           "Hook in --shapes")
+    bias = bias_only_table(shapes=table_shapes)
+    fits = []
+    for fit in map_fn(_fit_seed, [(int(s), int(n_wires), table_shapes) for s in seeds]):
+        fits.append(fit)
+        if progress is not None:
+            progress(1)
+    main = fits[0]
+    pinch = np.degrees([f.noise.pinch_theta_sigma_rad for f in fits])
+    roll = np.degrees([f.noise.roll_sigma_rad for f in fits])
+    resid = np.array([f.residual_rms_mm for f in fits])
+    text = format_table_i([("Paper (Table I)", paper), ("Bias only (no noise)", bias),
+                           ("Simulated (fitted)", main.table)], reference=paper)
+    return {
+        "paper": paper, "bias": bias, "fit": main, "fits": fits,
+        "bias_rms_vs_paper_mm": table_rms(bias, paper),
+        "fit_rms_vs_paper_mm": main.residual_rms_mm,
+        "seed_spread": {"seeds": [int(s) for s in seeds], "pinch_sigma_deg": pinch.tolist(),
+                        "roll_sigma_deg": roll.tolist(), "residual_rms_mm": resid.tolist()},
+        "table_text": text, "fit_text": format_fit(main),
+        "ordering": main.table.ordering(),
+    }
+
+
+# --------------------------------------------------------------- anatomy targets -----
+@dataclass(frozen=True)
+class _AnatomyTask:
+    label: str
+    mesh: str | None
+    path: str
+    units: str
+    calibration: Calibration
+    limits: HardwareLimits
+    tip_length_mm: float
+    wire_diameter_mm: float
+
+
+def _anatomy(task: _AnatomyTask) -> dict[str, Any]:
+    import anatomy
+
+    row: dict[str, Any] = {"case": task.label, "mesh": task.mesh or "phantom (bundled)",
+                           "path": task.path}
+    t0 = time.perf_counter()
+    try:
+        target = anatomy.target_from_vessel(task.mesh, path=task.path, units=task.units,
+                                            tip_length_mm=task.tip_length_mm, progress=False)
+        t1 = time.perf_counter()
+        plan = plan_tip(target.base_frame_points, calibration=task.calibration,
+                        limits=task.limits, provenance=target.to_dict())
+        fit = anatomy.fit_check(target, plan.predicted_points_mm, task.wire_diameter_mm)
+    except TipplanError as exc:
+        return {**row, "status": "refused", "reason": str(exc)}
+    e = plan.errors
+    return {**row, "status": "ok", "n": plan.n, "counts": list(plan.counts),
+            "min_mm": e.min, "max_mm": e.max, "mean_mm": e.mean, "rms_mm": e.rms,
+            "relaxed_rms_mm": plan.relaxed_rms_mm,
+            "min_clearance_mm": fit.min_clearance_mm, "penetrates": bool(fit.penetrates),
+            "anatomy_time_s": t1 - t0, "plan_time_s": plan.wall_time_s}
+
+
+def anatomy_tasks(calibration: Calibration, limits: HardwareLimits, *,
+                  phantom_paths: Sequence[str] = PHANTOM_PATHS,
+                  meshes_dir: Path | None = None, tip_length_mm: float = 20.0,
+                  wire_diameter_mm: float = 0.64) -> list[_AnatomyTask]:
+    """The phantom's named paths, and inlet-to-outlet paths of each real mesh found."""
+    tasks = [_AnatomyTask(f"phantom {p}", None, p, "mm", calibration, limits, tip_length_mm,
+                          wire_diameter_mm) for p in phantom_paths]
+    if meshes_dir is not None and meshes_dir.is_dir():
+        import anatomy
+
+        for name, units in REAL_MESH_UNITS.items():
+            mesh = meshes_dir / name
+            if not mesh.is_file():
+                continue
+            try:
+                ports = anatomy.load_vessel(mesh, units=units).ports
+            except TipplanError:
+                continue
+            for j in range(1, len(ports)):
+                tasks.append(_AnatomyTask(f"{name} port0_port{j}", str(mesh), f"port0_port{j}",
+                                          units, calibration, limits, tip_length_mm,
+                                          wire_diameter_mm))
+    return tasks
+
+
+def anatomy_targets(tasks: Sequence[_AnatomyTask], *, map_fn: MapFn = map,
+                    progress: ProgressFn | None = None) -> list[dict[str, Any]]:
+    """Run anatomy tasks; one row per target (refused ones say why)."""
+    rows = []
+    for row in map_fn(_anatomy, list(tasks)):
+        rows.append(row)
+        if progress is not None:
+            progress(1)
+    return rows
+
+
+# ------------------------------------------------------------------- text tables ----
+def format_round_trips(rows: list[dict[str, Any]]) -> str:
+    """Table I format: min-max and mean per shape, plus RMS and whether counts match."""
+    lines = ["Shape    Error (min-max) [mm]     Average [mm]  RMS [mm]    counts  time [ms]",
+             "-" * 78]
+    for r in rows:
+        lines.append(f"{r['shape']:<8} {r['min_mm']:.1e}-{r['max_mm']:.1e}        "
+                     f"{r['mean_mm']:.1e}       {r['rms_mm']:.1e}   "
+                     f"{'same' if r['same_counts'] else 'DIFFER':>6}  "
+                     f"{1e3 * r['plan_time_s']:8.1f}")
+    if rows:
+        lines.append("-" * 78)
+        lines.append(f"{'Average':<8} {'--':<24} {np.mean([r['mean_mm'] for r in rows]):.1e}")
+    return "\n".join(lines)
+
+
+def format_anatomy(rows: list[dict[str, Any]]) -> str:
+    lines = [f"{'case':<44} {'n':>3} {'min-max [mm]':>13} {'mean':>6} {'RMS':>6} "
+             f"{'clear.':>7} {'wall':>5}", "-" * 92]
+    for r in rows:
+        if r["status"] != "ok":
+            lines.append(f"{r['case']:<44} refused: {r['reason'][:60]}")
+            continue
+        lines.append(f"{r['case']:<44} {r['n']:>3} {r['min_mm']:6.3f}-{r['max_mm']:<6.3f} "
+                     f"{r['mean_mm']:6.3f} {r['rms_mm']:6.3f} {r['min_clearance_mm']:7.3f} "
+                     f"{'HIT' if r['penetrates'] else 'ok':>5}")
+    ok = [r for r in rows if r["status"] == "ok"]
+    if ok:
+        lines.append("-" * 92)
+        lines.append(f"{'mean over ' + str(len(ok)) + ' targets':<44} {'':>3} {'':>13} "
+                     f"{np.mean([r['mean_mm'] for r in ok]):6.3f} "
+                     f"{np.mean([r['rms_mm'] for r in ok]):6.3f}")
+    return "\n".join(lines)
+
+
+def theta_deg(calibration: Calibration) -> float:
+    return math.degrees(calibration.theta_per_pinch_rad)

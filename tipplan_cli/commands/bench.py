@@ -1,0 +1,141 @@
+"""``plan-tip bench``: batch benchmarks against the paper's shape set and anatomy targets."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from plancore import InvalidValueError
+from plancore.fileio import write_atomic
+
+from .. import benchsuite
+from ._common import load_robot_setup
+
+NAME = "bench"
+HELP = "benchmark: model round trips, simulated open-loop Table I, anatomy targets"
+EXAMPLES = """\
+  plan-tip bench                                   # everything, report in ./plan-tip-out/bench/
+  plan-tip bench --parts open-loop --seeds 5 --wires 2000 --jobs 2
+  plan-tip bench --parts round-trip --shapes C S Helix"""
+
+PARTS = ("round-trip", "open-loop", "anatomy")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS),
+                   help="which benchmarks to run (default all)")
+    p.add_argument("--shapes", nargs="+", default=list(benchsuite.ROUND_TRIP_SHAPES),
+                   metavar="NAME", help="paper shapes (C S Angled Hook Helix)")
+    p.add_argument("--seeds", type=int, default=3, metavar="K",
+                   help="Monte Carlo seeds of the noise fit (seed 0 is reported; the others "
+                        "give its spread; default 3)")
+    p.add_argument("--wires", type=int, default=1000, metavar="N",
+                   help="simulated wires per shape and fit evaluation (default 1000)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="worker processes (default 1)")
+    p.add_argument("--meshes", type=Path, metavar="DIR",
+                   help="folder of real meshes (default: ../shared/data/meshes beside the "
+                        "repository, when present)")
+    p.add_argument("--profile", type=Path, metavar="TOML",
+                   help="robot profile (default: the shipped one); gives theta* and limits")
+    p.add_argument("--out", type=Path, default=Path("plan-tip-out") / "bench", metavar="DIR",
+                   help="output folder (default ./plan-tip-out/bench/)")
+    p.add_argument("--json", action="store_true", help="print the JSON result instead of tables")
+
+
+def _default_meshes() -> Path | None:
+    repo = Path(benchsuite.__file__).resolve().parents[1]
+    candidate = repo.parent / "shared" / "data" / "meshes"
+    return candidate if candidate.is_dir() else None
+
+
+def _table_json(table: Any) -> Any:
+    return table.to_dict() if hasattr(table, "to_dict") else table
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.jobs < 1 or args.seeds < 1 or args.wires < 1:
+        raise InvalidValueError("--jobs, --seeds and --wires must be >= 1")
+    unknown = [s for s in args.shapes if s.lower() not in
+               [x.lower() for x in benchsuite.ROUND_TRIP_SHAPES]]
+    if unknown:
+        raise InvalidValueError(f"--shapes: unknown {unknown}; choose from "
+                                f"{' '.join(benchsuite.ROUND_TRIP_SHAPES)}")
+    shapes = [next(x for x in benchsuite.ROUND_TRIP_SHAPES if x.lower() == s.lower())
+              for s in args.shapes]
+    _, calibration, limits = load_robot_setup(args.profile)
+    meshes = args.meshes if args.meshes is not None else _default_meshes()
+    anatomy_tasks = (benchsuite.anatomy_tasks(calibration, limits, meshes_dir=meshes)
+                     if "anatomy" in args.parts else [])
+    total = ((len(shapes) if "round-trip" in args.parts else 0)
+             + (args.seeds if "open-loop" in args.parts else 0) + len(anatomy_tasks))
+    result: dict[str, Any] = {
+        "benchmark": "plan-tip bench", "theta_star_deg": math.degrees(
+            calibration.theta_per_pinch_rad), "limits": limits.to_dict(), "parts": args.parts}
+    out: Path = args.out
+    with ExitStack() as stack:
+        map_fn = map
+        if args.jobs > 1:
+            map_fn = stack.enter_context(ProcessPoolExecutor(max_workers=args.jobs)).map
+        bar = stack.enter_context(tqdm(total=total, desc="bench", unit="task", file=sys.stderr,
+                                       disable=not sys.stderr.isatty() and total == 0))
+        if "round-trip" in args.parts:
+            bar.set_postfix_str("round trips")
+            rows = benchsuite.round_trips(calibration, limits, shapes=shapes, map_fn=map_fn,
+                                          progress=bar.update)
+            result["round_trip"] = rows
+        if "open-loop" in args.parts:
+            bar.set_postfix_str("noise fit")
+            ol = benchsuite.open_loop(seeds=range(args.seeds), n_wires=args.wires,
+                                      shapes=shapes, map_fn=map_fn, progress=bar.update)
+            result["open_loop"] = {
+                "paper": _table_json(ol["paper"]), "bias_only": _table_json(ol["bias"]),
+                "fit": ol["fit"].to_dict(per_joint=True),
+                "bias_rms_vs_paper_mm": ol["bias_rms_vs_paper_mm"],
+                "fit_rms_vs_paper_mm": ol["fit_rms_vs_paper_mm"],
+                "seed_spread": ol["seed_spread"], "ordering": ol["ordering"],
+            }
+        if anatomy_tasks:
+            bar.set_postfix_str("anatomy targets")
+            result["anatomy"] = benchsuite.anatomy_targets(anatomy_tasks, map_fn=map_fn,
+                                                           progress=bar.update)
+    figures = {}
+    if "open-loop" in args.parts:
+        from plancore.plots import plot_centerlines, plot_segment_errors
+
+        figures["centerlines_png"] = str(plot_centerlines(
+            ol["fit"].table, out / "predicted_vs_realized_centerlines.png"))
+        figures["segment_errors_png"] = str(plot_segment_errors(
+            ol["fit"].table, out / "segment_wise_errors.png", reference=ol["paper"],
+            bias_only=ol["bias"]))
+    result["figures"] = figures
+    path = write_atomic(out / "bench.json", json.dumps(result, indent=2, default=float) + "\n")
+    if args.json:
+        print(json.dumps(result, indent=2, default=float))
+        return 0
+    if "round_trip" in result:
+        print(f"\nModel round trip (plan the model's own shape; theta* = "
+              f"{result['theta_star_deg']:.3f} deg, M = {limits.max_pinches})")
+        print(benchsuite.format_round_trips(result["round_trip"]))
+    if "open-loop" in args.parts:
+        print("\nSimulated open-loop execution vs the paper's Table I (camera-plane errors at "
+              "the n joints, mm)")
+        print(ol["table_text"])
+        print(ol["fit_text"])
+        print(f"bias alone (plan 6.89 deg, wire 7.263 deg): RMS vs paper "
+              f"{ol['bias_rms_vs_paper_mm']:.3f} mm; fitted model: "
+              f"{ol['fit_rms_vs_paper_mm']:.3f} mm")
+    if "anatomy" in result:
+        print("\nAnatomy targets (planned tip vs vessel path; clearance = min distance to "
+              "the wall minus the wire radius)")
+        print(benchsuite.format_anatomy(result["anatomy"]))
+    print(f"\nwrote {path}" + "".join(f", {f}" for f in figures.values()))
+    return 0
