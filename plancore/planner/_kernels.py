@@ -27,12 +27,15 @@ import numpy as np
 
 from ..kinematics import forward_points_bend_vectors
 
-_MIN_BUCKET = 8
+_MIN_BUCKET = 4
 _MAX_BUCKET = 4096
 
 
 def _bucket(k: int) -> int:
-    return max(_MIN_BUCKET, 1 << (max(k, 1) - 1).bit_length())
+    """Batch size to pad ``k`` to: a multiple of 4 up to 64, then a power of two."""
+    if k <= 64:
+        return max(_MIN_BUCKET, -(-k // 4) * 4)
+    return 1 << (k - 1).bit_length()
 
 
 class Kernels:
@@ -49,11 +52,18 @@ class Kernels:
         u = ca.horzcat(m * ca.cos(phi), m * ca.sin(phi))
         points = forward_points_bend_vectors(u, theta, feeds)
         # row-major flattening: [x0, y0, z0, x1, ...] with point 0 the base
-        self._points = ca.Function("points", [phi, m, theta, feeds], [ca.vec(points.T)])
+        flat = ca.vec(points.T)
+        self._points = ca.Function("points", [phi, m, theta, feeds], [flat])
+        # one instance: shape with its Jacobians in the rolls and in the counts (AD)
+        self._linear = ca.Function("linear", [phi, m, theta, feeds],
+                                   [flat, ca.jacobian(flat, phi), ca.jacobian(flat, m)])
         self._maps: dict[int, ca.Function] = {}
         # mask[i, j]: point j (base first) lies distal of joint i (the base of chord i)
-        idx = np.arange(n + 1)
-        self._distal = (idx[None, :] > np.arange(n)[:, None]).astype(float)
+        # column c (segment c + 1) moves the points distal of its joint, base-first
+        # index n - 1 - c: the points with index > n - 1 - c
+        cols = np.arange(n)[:, None]
+        self._distal_cols = (np.arange(n + 1)[None, :] > n - 1 - cols).astype(float)[
+            None, :, :, None]
 
     def _mapped(self, size: int) -> ca.Function:
         if size not in self._maps:
@@ -90,6 +100,19 @@ class Kernels:
             out[start:stop] = res.T[: stop - start].reshape(-1, n + 1, 3)
         return out
 
+    def linearise(self, phi: np.ndarray, m: np.ndarray, theta: float, feeds: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Shape of one instance and its Jacobians in rolls and counts (CasADi AD).
+
+        Returns
+        -------
+        points : (3(n+1),) float, mm, row-major (x0, y0, z0, x1, ...)
+        d_phi : (3(n+1), n) float, mm / rad
+        d_m : (3(n+1), n) float, mm / pinch
+        """
+        p, jp, jm = self._linear(phi, m, theta, np.asarray(feeds, dtype=float))
+        return p.full().ravel(), jp.full(), jm.full()
+
     def roll_jacobian(self, points: np.ndarray, feeds: np.ndarray) -> np.ndarray:
         """d points / d rolls from the points themselves.
 
@@ -103,17 +126,22 @@ class Kernels:
         (K, n+1, 3, n) float, mm / rad; column k-1 is roll phi_k (segment 1 first).
         """
         n = self.n
-        chords = np.diff(points, axis=1)  # chord i runs from point i to i + 1
+        chords = points[:, 1:] - points[:, :-1]  # chord i runs from point i to i + 1
         # chord i is segment n - i; feeds are indexed by segment
         d_out = chords / np.asarray(feeds, dtype=float)[::-1][None, :, None]
-        d_in = np.empty_like(d_out)
-        d_in[:, 0] = (0.0, 0.0, 1.0)
-        d_in[:, 1:] = d_out[:, :-1]
-        omega = d_in - d_out  # (K, n, 3), per joint i
-        rel = points[:, None, :, :] - points[:, :n, None, :]  # (K, n joints, n+1, 3)
-        jac = np.cross(omega[:, :, None, :], rel) * self._distal[None, :, :, None]
-        # joint i (chord i) belongs to segment n - i, i.e. column n - 1 - i
-        return jac[:, ::-1].transpose(0, 2, 3, 1)
+        omega = -d_out
+        omega[:, 0, 2] += 1.0  # incoming direction of joint 0 is the shaft, +z
+        omega[:, 1:] += d_out[:, :-1]
+        # columns ordered by segment: joint i is column n - 1 - i
+        w = omega[:, ::-1, None, :]  # (K, n cols, 1, 3)
+        base = points[:, n - 1::-1, None, :]  # joint point of each column, (K, n, 1, 3)
+        rel = points[:, None, :, :] - base  # (K, n cols, n+1, 3)
+        jac = np.empty_like(rel)
+        jac[..., 0] = w[..., 1] * rel[..., 2] - w[..., 2] * rel[..., 1]
+        jac[..., 1] = w[..., 2] * rel[..., 0] - w[..., 0] * rel[..., 2]
+        jac[..., 2] = w[..., 0] * rel[..., 1] - w[..., 1] * rel[..., 0]
+        jac *= self._distal_cols
+        return jac.transpose(0, 2, 3, 1)
 
     def residual_jacobian(self, phi: np.ndarray, m: np.ndarray, theta: float,
                           feeds: np.ndarray, target: np.ndarray

@@ -43,6 +43,7 @@ from ._rounding import (
     Candidate,
     Problem,
     box_candidates,
+    deep_polish,
     fill_undefined_rolls,
     local_search,
     naive_counts,
@@ -64,7 +65,8 @@ class PlannerOptions:
     Attributes
     ----------
     relaxed_starts : int
-        IPOPT starts: the LRA conversion, then a jittered LRA, then random ones.
+        IPOPT starts: the LRA conversion, then alternately a random one and a
+        jittered LRA conversion.
     polish_starts : int
         Starts per roll polish: the given rolls and jittered copies.
     roll_jitter_rad : float, rad
@@ -75,8 +77,15 @@ class PlannerOptions:
         Box candidates kept for polishing.
     local_search_from : int
         Best distinct candidates the local search starts from.
+    local_search_top : int
+        Forecast-best count changes polished per local search round.
     max_moves : int
         Local search moves per start.
+    deep_candidates : int
+        Best count vectors whose rolls are re-polished from many kicked starts after
+        the local search (0 = off); if that helps, the local search runs again.
+    deep_starts : int
+        Starts of that deep polish per count vector.
     exact_starts : int
         Roll polish starts per count vector in exact mode.
     free_gauge : bool
@@ -87,13 +96,16 @@ class PlannerOptions:
     nlp : NlpOptions
     """
 
-    relaxed_starts: int = 3
+    relaxed_starts: int = 2
     polish_starts: int = 3
     roll_jitter_rad: float = 0.3
     screen_free: int = 8
-    screen_keep: int = 6
-    local_search_from: int = 2
+    screen_keep: int = 4
+    local_search_from: int = 1
+    local_search_top: int = 8
     max_moves: int = 30
+    deep_candidates: int = 4
+    deep_starts: int = 12
     exact_starts: int = 3
     free_gauge: bool = True
     rigid_rounds: int = 30
@@ -101,10 +113,12 @@ class PlannerOptions:
 
     def __post_init__(self) -> None:
         for name in ("relaxed_starts", "polish_starts", "screen_keep", "local_search_from",
-                     "exact_starts", "rigid_rounds"):
+                     "local_search_top", "exact_starts", "rigid_rounds"):
             check_int(f"options.{name}", getattr(self, name), low=1)
         check_int("options.screen_free", self.screen_free, low=0, high=16)
         check_int("options.max_moves", self.max_moves, low=0)
+        check_int("options.deep_candidates", self.deep_candidates, low=0)
+        check_int("options.deep_starts", self.deep_starts, low=1)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -249,6 +263,8 @@ class _Run:
         self.nlp = relaxed_nlp(self.n, self.opt.nlp)
         self.count = _Counter()
         self.candidates = 0
+        self.moves = 0
+        self.best_start = 0
 
     # -------------------------------------------------------------- relaxed stage --
     def _solve(self, u0: np.ndarray, target: np.ndarray) -> RelaxedSolution:
@@ -260,23 +276,23 @@ class _Run:
         starts = [lra]
         rolls, mags = bend_vectors_to_commands(lra)
         for i in range(1, self.opt.relaxed_starts):
-            if i == 1:  # the analytic start, jittered
-                r = rolls + self.rng.normal(0.0, 0.5, n)
-                a = np.clip(mags * self.rng.uniform(0.7, 1.3, n), 0, m)
-            else:
+            if i % 2 == 1:  # random
                 r = self.rng.uniform(-math.pi, math.pi, n)
                 a = self.rng.uniform(0.0, 0.5 * m, n)
+            else:  # the analytic start, jittered
+                r = rolls + self.rng.normal(0.0, 0.5, n)
+                a = np.clip(mags * self.rng.uniform(0.7, 1.3, n), 0, m)
             starts.append(commands_to_bend_vectors(r, a))
         return starts
 
     def relax(self, target: np.ndarray) -> tuple[RelaxedSolution, float]:
         """Best relaxed solution over the seeded starts, and its cost (mm^2)."""
         best, best_cost = None, math.inf
-        for u0 in self._starts(target):
+        for i, u0 in enumerate(self._starts(target)):
             sol = self._solve(u0, target)
             cost = self._cost_u(sol.u, target)
-            if cost < best_cost:
-                best, best_cost = sol, cost
+            if cost < best_cost * (1 - 1e-9):
+                best, best_cost, self.best_start = sol, cost, i
             if best_cost < _EXACT_FIT_COST:
                 break
         return best, best_cost
@@ -339,20 +355,46 @@ class _Run:
             unique.setdefault(c.tobytes(), c)
         counts = list(unique.values())
         polished = polish_many(problem, counts, [rolls] * len(counts), self.rng,
-                               starts=opt.polish_starts, jitter=opt.roll_jitter_rad)
+                               starts=opt.polish_starts, jitter=opt.roll_jitter_rad,
+                               max_iter=15)
         self.candidates += len(polished)
         naive_polished = polished[0]
         seen = {c.counts.tobytes(): c for c in polished}
         self.moves = 0
-        for cand in sorted(polished, key=lambda c: c.cost)[: opt.local_search_from]:
-            before = len(seen)
-            _, moves = local_search(problem, cand, rolls, self.rng, starts=opt.polish_starts,
-                                    jitter=opt.roll_jitter_rad, max_moves=opt.max_moves,
-                                    seen=seen)
-            self.moves += moves
-            self.candidates += len(seen) - before
-        best = min(seen.values(), key=lambda c: c.cost)
-        return best, naive_polished, rolls
+        ranked = sorted(polished, key=lambda c: c.cost)
+        if ranked[0].cost > _EXACT_FIT_COST:  # an exact fit cannot be improved on
+            for cand in ranked[: opt.local_search_from]:
+                before = len(seen)
+                _, moves = local_search(problem, cand, rolls, self.rng,
+                                        starts=opt.polish_starts,
+                                        jitter=opt.roll_jitter_rad, max_moves=opt.max_moves,
+                                        top=opt.local_search_top, seen=seen)
+                self.moves += moves
+                self.candidates += len(seen) - before
+        if ranked[0].cost > _EXACT_FIT_COST and opt.deep_candidates > 0:
+            # the best few count vectors, rolls from many kicked starts; then search on
+            top = sorted(seen.values(), key=lambda c: c.cost)[: opt.deep_candidates]
+            deep = deep_polish(problem, top, self.rng, starts=opt.deep_starts)
+            for cand in deep:
+                seen[cand.counts.tobytes()] = cand
+            improved = [d for d, t in zip(deep, top, strict=True) if d.cost < t.cost]
+            if improved:
+                _, moves = local_search(problem, min(improved, key=lambda c: c.cost), rolls,
+                                        self.rng, starts=opt.polish_starts,
+                                        jitter=opt.roll_jitter_rad,
+                                        max_moves=opt.max_moves, top=opt.local_search_top,
+                                        seen=seen)
+                self.moves += moves
+        best = self.refine(problem, min(seen.values(), key=lambda c: c.cost))
+        return best, self.refine(problem, naive_polished), rolls
+
+    def refine(self, problem: Problem, cand: Candidate) -> Candidate:
+        """Polish one candidate to full precision from its own rolls."""
+        out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
+                           self.feeds, problem.target, max_iter=60, rtol=1e-14)
+        if out.cost[0] <= cand.cost:
+            return Candidate(cand.counts, out.x[0], float(out.cost[0]))
+        return cand
 
     def refit_rigid(self, x: np.ndarray, best: Candidate
                     ) -> tuple[Candidate, np.ndarray, np.ndarray, np.ndarray]:
@@ -446,9 +488,11 @@ class _Run:
 
         # lower bound: re-solve the relaxation from the final plan
         t = time.perf_counter()
-        u_final = commands_to_bend_vectors(snapped.rolls + gamma, counts)
-        again = self._solve(u_final, target)
-        lb_cost = min(relaxed_cost, self._cost_u(again.u, target), snapped.cost)
+        lb_cost = min(relaxed_cost, snapped.cost)
+        if relaxed_cost > snapped.cost:  # the starts missed the relaxed optimum: re-solve
+            u_final = commands_to_bend_vectors(snapped.rolls + gamma, counts)
+            again = self._solve(u_final, target)
+            lb_cost = min(lb_cost, self._cost_u(again.u, target))
         times["lower_bound"] = time.perf_counter() - t
 
         if align == "base":
@@ -465,6 +509,7 @@ class _Run:
         })
         solver = {
             "status": relaxed.status, "iterations": relaxed.iterations,
+            "best_start": self.best_start,
             "nlp_solves": self.count.solves, "nlp_iterations": self.count.iterations,
             "candidates": self.candidates, "local_search_moves": self.moves,
             "exact": exact, "exact_vectors": exact_vectors,

@@ -41,7 +41,7 @@ class PolishOutcome:
 
 def levenberg_marquardt(resjac: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray,
                                                                           np.ndarray]],
-                        x0: np.ndarray, *, max_iter: int = 40, rtol: float = 1e-10,
+                        x0: np.ndarray, *, max_iter: int = 40, rtol: float = 1e-9,
                         atol: float = 1e-26) -> PolishOutcome:
     """Minimise ``|r(x)|^2`` for a batch of independent problems.
 
@@ -100,8 +100,8 @@ def levenberg_marquardt(resjac: Callable[[np.ndarray, np.ndarray], tuple[np.ndar
 
 
 def polish_rolls(kernels: Kernels, counts: np.ndarray, rolls0: np.ndarray, theta: float,
-                 feeds: np.ndarray, target: np.ndarray, *, max_iter: int = 40
-                 ) -> PolishOutcome:
+                 feeds: np.ndarray, target: np.ndarray, *, max_iter: int = 40,
+                 rtol: float = 1e-9) -> PolishOutcome:
     """Polish rolls of a batch of (counts, starting rolls), targets shared.
 
     Parameters
@@ -122,7 +122,7 @@ def polish_rolls(kernels: Kernels, counts: np.ndarray, rolls0: np.ndarray, theta
     def resjac(x: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return kernels.residual_jacobian(x, m[idx], theta, feeds, target)
 
-    return levenberg_marquardt(resjac, rolls0, max_iter=max_iter)
+    return levenberg_marquardt(resjac, rolls0, max_iter=max_iter, rtol=rtol)
 
 
 def polish_global_roll(kernels: Kernels, counts: np.ndarray, rolls: np.ndarray,

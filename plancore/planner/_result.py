@@ -34,6 +34,8 @@ class SolverStats:
         IPOPT return status of the best relaxed start.
     iterations : int
         IPOPT iterations of the best relaxed start.
+    best_start : int
+        Which relaxed start won (0 = the LRA conversion, 1 = random, 2 = jittered LRA...).
     nlp_solves : int
         IPOPT solves in total (starts, rigid rounds, the lower-bound re-solve).
     nlp_iterations : int
@@ -55,6 +57,7 @@ class SolverStats:
 
     status: str
     iterations: int
+    best_start: int
     nlp_solves: int
     nlp_iterations: int
     candidates: int
@@ -68,6 +71,7 @@ class SolverStats:
     def to_dict(self) -> dict[str, Any]:
         return {
             "status": self.status, "iterations": self.iterations,
+            "best_start": self.best_start,
             "nlp_solves": self.nlp_solves, "nlp_iterations": self.nlp_iterations,
             "candidates": self.candidates, "local_search_moves": self.local_search_moves,
             "exact": self.exact, "exact_vectors": self.exact_vectors,
@@ -77,7 +81,8 @@ class SolverStats:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SolverStats:
-        return cls(str(d["status"]), int(d["iterations"]), int(d["nlp_solves"]),
+        return cls(str(d["status"]), int(d["iterations"]), int(d["best_start"]),
+                   int(d["nlp_solves"]),
                    int(d["nlp_iterations"]), int(d["candidates"]),
                    int(d["local_search_moves"]), bool(d["exact"]), int(d["exact_vectors"]),
                    float(d["objective_rms_mm"]),

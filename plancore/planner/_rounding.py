@@ -18,6 +18,7 @@ naive rounding followed by polishing.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -129,16 +130,45 @@ def box_candidates(problem: Problem, magnitude: np.ndarray, rolls: np.ndarray, *
     return [counts[i] for i in best]
 
 
+def deep_polish(problem: Problem, cands: list[Candidate], rng: np.random.Generator, *,
+                starts: int, max_iter: int = 25) -> list[Candidate]:
+    """Polish each candidate's rolls from many starts: its own rolls and kicked copies.
+
+    A kick redraws the rolls of a random half of the segments uniformly on the circle,
+    so that out-of-plane optima far from a planar stationary point are reached.
+
+    Returns
+    -------
+    One Candidate per input, never worse than the input.
+    """
+    if not cands:
+        return []
+    n, c = problem.n, len(cands)
+    counts = np.repeat(np.array([x.counts for x in cands], dtype=float), starts, axis=0)
+    rolls = np.repeat(np.array([x.rolls for x in cands]), starts, axis=0)
+    kick = rng.random((c * starts, n)) < 0.5
+    kick[::starts] = False
+    rolls = np.where(kick, rng.uniform(-math.pi, math.pi, (c * starts, n)), rolls)
+    out = polish_rolls(problem.kernels, counts, rolls, problem.theta, problem.feeds,
+                       problem.target, max_iter=max_iter)
+    cost = out.cost.reshape(c, starts)
+    x = out.x.reshape(c, starts, n)
+    best = np.argmin(cost, axis=1)
+    return [Candidate(cands[i].counts, x[i, best[i]], float(cost[i, best[i]]))
+            if cost[i, best[i]] < cands[i].cost else cands[i] for i in range(c)]
+
+
 def polish_many(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarray],
                 rng: np.random.Generator, *, starts: int, jitter: float,
                 max_iter: int = 40) -> list[Candidate]:
-    """Polish each (counts, rolls) from ``starts`` starts: the rolls and jittered copies.
+    """Polish each (counts, rolls) from ``starts`` starts: the rolls and jittered copies
+    (normal jitter of ``jitter`` and ``3 jitter`` rad standard deviation, alternately).
 
     Parameters
     ----------
     counts, rolls : lists of (n,) arrays (int, rad), one per candidate
     rng : numpy.random.Generator
-        Draws the jitter (normal, ``jitter`` rad standard deviation).
+        Draws the jitter.
 
     Returns
     -------
@@ -150,8 +180,11 @@ def polish_many(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarr
     n = problem.n
     cm = np.repeat(np.array(counts, dtype=float), starts, axis=0)
     r0 = np.repeat(np.array(rolls, dtype=float), starts, axis=0)
-    noise = rng.normal(0.0, jitter, size=(c, starts, n))
-    noise[:, 0] = 0.0
+    # start 0 as given; then alternately small and large jitter (planar stationary
+    # points need a large kick to reach out-of-plane optima)
+    scale = np.where(np.arange(starts) % 2 == 1, jitter, 3.0 * jitter)
+    scale[0] = 0.0
+    noise = rng.normal(0.0, 1.0, size=(c, starts, n)) * scale[None, :, None]
     r0 = r0 + noise.reshape(c * starts, n)
     out = polish_rolls(problem.kernels, cm, r0, problem.theta, problem.feeds,
                        problem.target, max_iter=max_iter)
@@ -162,41 +195,143 @@ def polish_many(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarr
                       float(cost[i, best[i]])) for i in range(c)]
 
 
-def neighbours(counts: np.ndarray, max_pinches: int) -> list[np.ndarray]:
-    """Count vectors one move away: +-1 at one segment, or one pinch moved to a neighbour."""
-    out = []
+def neighbours(counts: np.ndarray, max_pinches: int, *, pairs: bool = True
+               ) -> list[np.ndarray]:
+    """Count vectors near ``counts``: +-1 at one segment, and (``pairs``) +-1 at two.
+
+    The pair moves include moving one pinch between any two segments, the move that
+    sum-preserving rounding errors need.
+    """
     n = counts.size
-    for k in range(n):
-        for d in (1, -1):
-            if 0 <= counts[k] + d <= max_pinches:
+    out = []
+    singles = [(k, d) for k in range(n) for d in (1, -1) if 0 <= counts[k] + d <= max_pinches]
+    for k, d in singles:
+        c = counts.copy()
+        c[k] += d
+        out.append(c)
+    if pairs:
+        for (k, d), (j, e) in itertools.combinations(singles, 2):
+            if k != j:
                 c = counts.copy()
                 c[k] += d
-                out.append(c)
-    for k in range(n):
-        for j in (k - 1, k + 1):
-            if 0 <= j < n and counts[k] > 0 and counts[j] < max_pinches:
-                c = counts.copy()
-                c[k] -= 1
-                c[j] += 1
+                c[j] += e
                 out.append(c)
     return out
 
 
+def screen(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarray], *,
+           steps: int = 3) -> np.ndarray:
+    """Cost of each (counts, rolls) after a few batched Levenberg-Marquardt steps.
+
+    A cheap forecast of the polished cost, used to rank neighbours.
+
+    Returns
+    -------
+    (K,) float, mm^2
+    """
+    out = polish_rolls(problem.kernels, np.array(counts, dtype=float),
+                       np.array(rolls, dtype=float), problem.theta, problem.feeds,
+                       problem.target, max_iter=steps)
+    return out.cost
+
+
+def move_set(n: int, *, full_up_to: int = 16000) -> np.ndarray:
+    """Count changes the local search forecasts.
+
+    ``{-2..2}^n`` if it has at most ``full_up_to`` vectors (n <= 6), else ``{-1, 0, 1}^n``
+    if that does (n <= 8), else every change on two segments and every change inside a
+    window of four consecutive segments.
+
+    Returns
+    -------
+    (D, n) int, without the zero vector.
+    """
+    if 5**n <= full_up_to:
+        moves = np.array(list(itertools.product(range(-2, 3), repeat=n)), dtype=int)
+    elif 3**n <= full_up_to:
+        moves = np.array(list(itertools.product((-1, 0, 1), repeat=n)), dtype=int)
+    else:
+        rows = set()
+        for k, j in itertools.combinations(range(n), 2):
+            for d, e in itertools.product((-1, 1), repeat=2):
+                v = [0] * n
+                v[k], v[j] = d, e
+                rows.add(tuple(v))
+        width = 4
+        for start in range(n - width + 1):
+            for ch in itertools.product((-1, 0, 1), repeat=width):
+                v = [0] * n
+                v[start:start + width] = ch
+                rows.add(tuple(v))
+        for k in range(n):
+            for d in (-1, 1):
+                v = [0] * n
+                v[k] = d
+                rows.add(tuple(v))
+        moves = np.array(sorted(rows), dtype=int)
+    return moves[np.any(moves != 0, axis=1)]
+
+
+@functools.lru_cache(maxsize=32)
+def _move_table(n: int) -> np.ndarray:
+    table = move_set(n)
+    table.setflags(write=False)
+    return table
+
+
+def forecast_moves(problem: Problem, current: Candidate, moves: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Linearised cost of each count change with the rolls re-optimised to first order.
+
+    At the current plan the residual r, its Jacobian in the rolls J_phi and in the
+    counts J_m come from one AD evaluation; a change dm forecasts
+    ``|P (r + J_m dm)|^2`` with P the projector onto the complement of J_phi's range
+    (the best linear roll correction). One matrix product covers every move.
+
+    Returns
+    -------
+    counts : (D', n) int, the feasible new count vectors
+    forecast : (D',) float, mm^2
+    """
+    new = current.counts[None, :] + moves
+    ok = np.all((new >= 0) & (new <= problem.max_pinches), axis=1)
+    new, dm = new[ok], moves[ok]
+    p, jp, jm = problem.kernels.linearise(current.rolls, current.counts.astype(float),
+                                          problem.theta, problem.feeds)
+    scale = 1.0 / math.sqrt(problem.n)
+    r = (p - problem.target.reshape(-1)) * scale
+    u, sv, _ = np.linalg.svd(jp * scale, full_matrices=False)
+    basis = u[:, sv > 1e-9 * max(sv.max(initial=0.0), 1e-300)]
+    jm = jm * scale
+    r_perp = r - basis @ (basis.T @ r)
+    jm_perp = jm - basis @ (basis.T @ jm)
+    e = r_perp[None, :] + dm @ jm_perp.T
+    return new, np.einsum("ki,ki->k", e, e)
+
+
 def local_search(problem: Problem, start: Candidate, relaxed_rolls: np.ndarray,
                  rng: np.random.Generator, *, starts: int, jitter: float, max_moves: int,
+                 top: int = 8, moves_table: np.ndarray | None = None,
                  seen: dict[bytes, Candidate] | None = None) -> tuple[Candidate, int]:
-    """Best-improvement search over :func:`neighbours`, rolls re-polished for each.
+    """Linearised large-neighbourhood search over count changes, rolls re-polished.
 
-    A segment that gains its first pinch starts from its relaxed roll. Returns the final
-    candidate and the number of moves made.
+    Each round forecasts every change of :func:`move_set` by :func:`forecast_moves`,
+    polishes the ``top`` best unseen ones from ``starts`` starts (from the current
+    rolls; a segment that gains its first pinch starts from its relaxed roll) and moves
+    to the best if it beats the current plan. Returns the final candidate and the number
+    of moves made.
     """
     seen = {} if seen is None else seen
     seen.setdefault(start.counts.tobytes(), start)
+    table = _move_table(problem.n) if moves_table is None else moves_table
     current = start
     moves = 0
     while moves < max_moves:
+        counts, forecast = forecast_moves(problem, current, table)
+        order = np.argsort(forecast, kind="stable")
         todo, rolls = [], []
-        for c in neighbours(current.counts, problem.max_pinches):
+        for i in order:
+            c = counts[i]
             if c.tobytes() in seen:
                 continue
             r = current.rolls.copy()
@@ -204,11 +339,13 @@ def local_search(problem: Problem, start: Candidate, relaxed_rolls: np.ndarray,
             r[gained] = relaxed_rolls[gained]
             todo.append(c)
             rolls.append(r)
-        for cand in polish_many(problem, todo, rolls, rng, starts=starts, jitter=jitter):
+            if len(todo) == top:
+                break
+        polished = polish_many(problem, todo, rolls, rng, starts=starts, jitter=jitter,
+                               max_iter=12)
+        for cand in polished:
             seen[cand.counts.tobytes()] = cand
-        best = min((seen[c.tobytes()] for c in neighbours(current.counts,
-                                                           problem.max_pinches)),
-                   key=lambda cand: cand.cost, default=current)
+        best = min(polished, key=lambda cand: cand.cost, default=current)
         if not best.cost < current.cost * (1 - 1e-9) - 1e-18:
             break
         current = best
