@@ -18,9 +18,10 @@ def _direction_in_frame(frame: np.ndarray, chord: np.ndarray) -> tuple[float, fl
     """Roll (rad) and bend (rad) that turn the frame's +z onto ``chord``."""
     norm = float(np.linalg.norm(chord))
     v = frame.T @ (chord / norm) if norm > 0 else np.array([0.0, 0.0, 1.0])
-    theta = float(np.arccos(np.clip(v[2], -1.0, 1.0)))
+    lateral = float(np.hypot(v[0], v[1]))
+    theta = float(np.arctan2(lateral, v[2]))  # accurate for small bends, unlike arccos
     # B(phi, theta) e3 = (sin theta sin phi, -sin theta cos phi, cos theta)
-    phi = float(np.arctan2(v[0], -v[1])) if np.hypot(v[0], v[1]) > 1e-14 else 0.0
+    phi = float(np.arctan2(v[0], -v[1])) if lateral > 1e-14 else 0.0
     return phi, theta
 
 

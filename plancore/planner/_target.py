@@ -22,8 +22,9 @@ from .._errors import InvalidValueError, check_points, check_vector
 from ..metrics import arc_length, resample_at_arc_length
 from ..types import LENGTH_TOLERANCE_MM, HardwareLimits
 
-# n = ceil(length / l - SEGMENT_COUNT_TOLERANCE): a 20.0000000001 mm target is 10 segments
-SEGMENT_COUNT_TOLERANCE = 1e-6
+# n = ceil(length / l - SEGMENT_COUNT_TOLERANCE): a 20.0000000001 mm target is 10
+# segments, and so is a measured 20 mm shape whose noise adds a few hundredths of a mm
+SEGMENT_COUNT_TOLERANCE = 0.05
 # two consecutive points closer than this (relative to the target's size) are "repeated"
 REPEAT_TOLERANCE = 1e-9
 
@@ -48,7 +49,7 @@ class PreparedTarget:
     n : int
         Number of segments.
     feed_mm : float, mm
-        Equal segment feed ``length_mm / n``.
+        Equal segment feed ``min(length_mm / n, l)``.
     length_mm : float, mm
         Arc length of the input polyline.
     input_points_mm : (m, 3) float, mm
@@ -76,6 +77,7 @@ class PreparedTarget:
             "n_segments": self.n,
             "feed_mm": self.feed_mm,
             "input_first_point_mm": self.origin_mm.tolist(),
+            "unused_tail_mm": max(0.0, self.length_mm - self.n * self.feed_mm),
         }
 
 
@@ -205,7 +207,10 @@ def prepare_target(
     ----------
     points : (m, 3) array_like, mm, base first
     segment_length_mm : float, mm
-        Nominal segment length l; n = ceil(length / l) up to a 1e-6 tolerance.
+        Nominal segment length l; n = ceil(length / l - 0.05), so that a target at
+        most 5 % of a segment longer than n l (float round-off, measurement noise) is
+        still n segments; feeds are ``min(length / n, l)``, the target compared at the
+        arc lengths ``j * feed`` (any tail beyond n l is left unused and reported).
     tip_length_mm : float, mm
         Shapeable tip length; longer targets are refused.
     limits : HardwareLimits
@@ -227,12 +232,15 @@ def prepare_target(
     """
     pts = validate_target(points)
     length = float(arc_length(pts)[-1])
-    if length > tip_length_mm + LENGTH_TOLERANCE_MM:
+    slack = SEGMENT_COUNT_TOLERANCE * segment_length_mm
+    if length > tip_length_mm + slack:
         raise TargetError(f"target: length {length:.6g} mm exceeds the shapeable tip "
                           f"({tip_length_mm:g} mm); shorten the target or use a wire with a "
                           "longer tip")
     n = max(1, math.ceil(length / segment_length_mm - SEGMENT_COUNT_TOLERANCE))
-    feed = length / n
+    # equal feeds length / n, but never more than l: a target up to the tolerance longer
+    # than n l (measurement noise) is compared over its first n l, the tail left unused
+    feed = min(length / n, segment_length_mm, tip_length_mm / n)
     tol = LENGTH_TOLERANCE_MM
     if not limits.feed_min_mm - tol <= feed <= limits.feed_max_mm + tol:
         raise TargetError(
