@@ -164,8 +164,8 @@ class Planner:
     # ------------------------------------------------------------------ public API --
     def plan(self, target_points_mm: Any, *, segment_length_mm: float | None = None,
              wire: Wire | None = None, align: str = "base",
-             shaft_direction: np.ndarray | None = None, exact: bool = False,
-             rng: np.random.Generator | None = None,
+             shaft_direction: np.ndarray | None = None, joints: bool = False,
+             exact: bool = False, rng: np.random.Generator | None = None,
              provenance: dict[str, Any] | None = None) -> PlanResult:
         """Plan the commands whose predicted shape is closest to a target.
 
@@ -183,6 +183,9 @@ class Planner:
             is optimised too (measured shapes of unknown pose).
         shaft_direction : (3,) float, optional
             With ``align="base"``: the shaft direction in the target's frame.
+        joints : bool
+            The points are the n + 1 joints themselves (measured joint positions): used
+            as given with feeds l, not resampled by arc length.
         exact : bool
             Also run the exhaustive exact mode (n <= 6) and keep the better plan.
         rng : numpy.random.Generator, optional
@@ -216,7 +219,7 @@ class Planner:
             raise fail("segment_length_mm", segment_length_mm, "a finite number > 0 (mm)")
         prep = prepare_target(target_points_mm, segment_length_mm=seg,
                               tip_length_mm=base_wire.tip_length_mm, limits=self.limits,
-                              shaft_direction=shaft_direction)
+                              shaft_direction=shaft_direction, joints=joints)
         if exact and prep.n > EXACT_MAX_SEGMENTS:
             # refuse before any work is done
             m = self.limits.max_pinches
@@ -231,7 +234,7 @@ class Planner:
                         diameter_mm=base_wire.diameter_mm, segment_length_mm=prep.feed_mm,
                         n_segments=prep.n, name=base_wire.name)
         target_info = {"source": "points", **(provenance or {}), **prep.provenance(),
-                       "align": align, "segment_length_mm": seg}
+                       "align": align, "segment_length_mm": seg, "joints": joints}
         if shaft_direction is not None:
             target_info["shaft_direction"] = [float(v) for v in np.ravel(shaft_direction)]
         solver = SolverStats(**{**result["solver"],
@@ -532,8 +535,9 @@ def _joint_rms(snapped: Any, n: int, target: np.ndarray) -> float:
 def plan_tip(target_points_mm: Any, *, calibration: Calibration,
              limits: HardwareLimits | None = None, segment_length_mm: float | None = None,
              wire: Wire | None = None, align: str = "base",
-             shaft_direction: np.ndarray | None = None, exact: bool = False,
-             rng: np.random.Generator | None = None, options: PlannerOptions | None = None,
+             shaft_direction: np.ndarray | None = None, joints: bool = False,
+             exact: bool = False, rng: np.random.Generator | None = None,
+             options: PlannerOptions | None = None,
              provenance: dict[str, Any] | None = None) -> PlanResult:
     """Plan a tip shape in one call; see :meth:`Planner.plan` for the parameters.
 
@@ -549,4 +553,5 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
     """
     return Planner(calibration, limits, options).plan(
         target_points_mm, segment_length_mm=segment_length_mm, wire=wire, align=align,
-        shaft_direction=shaft_direction, exact=exact, rng=rng, provenance=provenance)
+        shaft_direction=shaft_direction, joints=joints, exact=exact, rng=rng,
+        provenance=provenance)

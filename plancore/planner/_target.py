@@ -200,6 +200,7 @@ def prepare_target(
     tip_length_mm: float,
     limits: HardwareLimits,
     shaft_direction: np.ndarray | None = None,
+    joints: bool = False,
 ) -> PreparedTarget:
     """Validate, resample by arc length and move a target into the base frame.
 
@@ -219,6 +220,10 @@ def prepare_target(
         Direction of the straight shaft at the base in the input frame (anatomy
         targets); the target is rotated so that it maps to +z. Default: the input is
         already in the base frame (shaft along +z) and is only translated.
+    joints : bool
+        The m points are the joints p_(n+1) .. p_1 themselves (measured joint
+        positions, n = m - 1): used as given, not resampled, every feed l. Each chord
+        must be within 25 % of l.
 
     Returns
     -------
@@ -232,6 +237,10 @@ def prepare_target(
     """
     pts = validate_target(points)
     length = float(arc_length(pts)[-1])
+    rotation = np.eye(3) if shaft_direction is None else rotation_to_z(shaft_direction)
+    origin = pts[0].copy()
+    if joints:
+        return _as_joints(pts, length, segment_length_mm, tip_length_mm, limits, rotation)
     slack = SEGMENT_COUNT_TOLERANCE * segment_length_mm
     if length > tip_length_mm + slack:
         raise TargetError(f"target: length {length:.6g} mm exceeds the shapeable tip "
@@ -247,9 +256,30 @@ def prepare_target(
             f"target: length {length:.6g} mm in {n} segment(s) needs feeds of {feed:.6g} mm, "
             f"outside the hardware feed range [{limits.feed_min_mm:g}, "
             f"{limits.feed_max_mm:g}] mm; change the segment length or the target")
-    rotation = np.eye(3) if shaft_direction is None else rotation_to_z(shaft_direction)
-    origin = pts[0].copy()
     resampled = resample_at_arc_length(pts, np.arange(n + 1) * feed)
     working = (resampled - origin) @ rotation.T
     working[0] = 0.0
     return PreparedTarget(working, rotation, origin, n, feed, length, pts)
+
+
+def _as_joints(pts: np.ndarray, length: float, l: float, tip_length_mm: float,
+               limits: HardwareLimits, rotation: np.ndarray) -> PreparedTarget:
+    n = pts.shape[0] - 1
+    chords = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    bad = np.flatnonzero(np.abs(chords - l) > 0.25 * l)
+    if bad.size:
+        i = int(bad[0])
+        raise TargetError(f"target (joints): chord {i} (points {i} and {i + 1}) is "
+                          f"{chords[i]:.4g} mm, not within 25 % of the segment length "
+                          f"{l:g} mm; give the joints at the segment length, or leave the "
+                          "joints option off to resample by arc length")
+    if n * l > tip_length_mm + LENGTH_TOLERANCE_MM:
+        raise TargetError(f"target (joints): {n} segments of {l:g} mm exceed the shapeable "
+                          f"tip ({tip_length_mm:g} mm)")
+    tol = LENGTH_TOLERANCE_MM
+    if not limits.feed_min_mm - tol <= l <= limits.feed_max_mm + tol:
+        raise TargetError(f"target (joints): feeds of {l:g} mm are outside the hardware "
+                          f"feed range [{limits.feed_min_mm:g}, {limits.feed_max_mm:g}] mm")
+    working = (pts - pts[0]) @ rotation.T
+    working[0] = 0.0
+    return PreparedTarget(working, rotation, pts[0].copy(), n, float(l), length, pts)

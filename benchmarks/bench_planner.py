@@ -1,0 +1,428 @@
+"""Benchmark of the inverse planner (issue 3): accuracy, baselines, exact gap, noise, speed.
+
+One command::
+
+    /work/.venv/bin/python benchmarks/bench_planner.py [--quick]
+
+prints the tables and writes ``benchmarks/results/bench_planner.json``. Sections:
+
+1. the paper's C / S / Angled / Hook / Helix round trips (n = 10, M = 3);
+2. a seeded catalogue of smooth 20 mm targets the model cannot hit exactly (n = 10,
+   l = 2 mm, M = 4, theta* = 7.263 deg): this planner, the relaxed optimum, baseline (a)
+   the tube-bending XYZ -> LRA conversion (and its stronger variant that re-derives each
+   roll from the bends executed), baseline (b) relax then naive rounding; plan times;
+3. the same families at 12 mm (n = 6), where the exact mode finishes: the optimality gap;
+4. round trips and count recovery of 200 seeded random command sequences (n = 10,
+   M = 3) with noise sigma = 0, 0.02, 0.05, 0.1 mm on every point but the base;
+5. speed: median / p95 plan time, and the relaxed stage against
+   ``scipy.optimize.least_squares`` on the same objective and the same starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+from tqdm import tqdm
+
+from plancore import (
+    SHAPE_NAMES,
+    Calibration,
+    HardwareLimits,
+    forward_points,
+    forward_points_bend_vectors,
+    paper_shape,
+)
+from plancore.fileio import write_atomic
+from plancore.planner import Planner, lra_commands
+from plancore.planner._kernels import kernels_for
+from plancore.planner._planner import _Run
+from plancore.planner._rounding import Problem, snap_to_grid
+from plancore.planner._target import prepare_target, rotation_to_z
+
+THETA = math.radians(7.263)  # the paper's chord calibration, see docs/model.md
+RESULTS = Path(__file__).resolve().parent / "results" / "bench_planner.json"
+_DS = 0.05  # sampling step along the curve, mm
+
+
+def _integrate(curvature: np.ndarray, torsion: np.ndarray, ds: float) -> np.ndarray:
+    """Frenet-Serret integration (exact rotation per step) from tangent +z, normal -y."""
+    frame = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]])  # T, N, B rows
+    frame[2] = np.cross(frame[0], frame[1])
+    pts = [np.zeros(3)]
+    for k, t in zip(curvature, torsion, strict=True):
+        # Darboux vector w = t T + k B; rotate the frame by |w| ds about it
+        w = t * frame[0] + k * frame[2]
+        a = float(np.linalg.norm(w)) * ds
+        mid = frame[0]
+        if a > 0:
+            axis = w / np.linalg.norm(w)
+            # midpoint tangent for second-order position accuracy
+            half = _rotate(frame, axis, a / 2)[0]
+            frame = _rotate(frame, axis, a)
+            mid = half
+        pts.append(pts[-1] + ds * mid)
+    return np.array(pts)
+
+
+def _rotate(frame: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return frame * c + np.cross(axis, frame) * s + np.outer(frame @ axis, axis) * (1 - c)
+
+
+def _piecewise(pieces: list[tuple[float, float, float]]) -> np.ndarray:
+    """Curve from (length mm, curvature 1/mm, torsion 1/mm) pieces."""
+    k, t = [], []
+    for length, kappa, tau in pieces:
+        steps = max(1, round(length / _DS))
+        k += [kappa] * steps
+        t += [tau] * steps
+    return _integrate(np.array(k), np.array(t), _DS)
+
+
+def arc(radius: float, length: float) -> np.ndarray:
+    return _piecewise([(length, 1.0 / radius, 0.0)])
+
+
+def j_tip(straight: float, angle_deg: float, length: float) -> np.ndarray:
+    rest = length - straight
+    return _piecewise([(straight, 0.0, 0.0), (rest, math.radians(angle_deg) / rest, 0.0)])
+
+
+def s_curve(radius: float, length: float) -> np.ndarray:
+    half = length / 2
+    # proximal arc one way; a torsion spike would be needed to flip the plane, so the
+    # flip is a curvature sign change in the same plane
+    return _piecewise([(half, 1.0 / radius, 0.0), (half, -1.0 / radius, 0.0)])
+
+
+def shepherds_hook(straight: float, angle_deg: float, length: float) -> np.ndarray:
+    return j_tip(straight, angle_deg, length)
+
+
+def helix(radius: float, pitch: float, length: float) -> np.ndarray:
+    """Helix of the given radius and pitch (mm), right-handed, turned to start along +z."""
+    b = pitch / (2 * math.pi)
+    speed = math.hypot(radius, b)
+    t = np.arange(0.0, length / speed + 1e-12, _DS / speed)
+    t = np.append(t[t < length / speed], length / speed)
+    p = np.column_stack([radius * np.cos(t) - radius, radius * np.sin(t), b * t])
+    tangent0 = np.array([0.0, radius, b]) / speed
+    return p @ rotation_to_z(tangent0).T
+
+
+def random_smooth(rng: np.random.Generator, length: float, max_curvature: float = 0.28
+                  ) -> np.ndarray:
+    """Smooth random 3D curve: curvature and torsion as random low-order Fourier series."""
+    steps = round(length / _DS)
+    s = np.arange(steps) * _DS / length
+    def series(scale: float) -> np.ndarray:
+        a = rng.normal(0, 1, 4)
+        ph = rng.uniform(0, 2 * math.pi, 4)
+        return scale * sum(a[i] * np.cos((i + 1) * math.pi * s + ph[i]) for i in range(4)) / 2
+    kappa = np.clip(0.12 + series(0.08), 0.0, max_curvature)
+    tau = series(0.15)
+    return _integrate(kappa, tau, _DS)
+
+
+def catalogue(length: float, rng: np.random.Generator, n_random: int = 8
+              ) -> list[tuple[str, np.ndarray]]:
+    """The named targets of the benchmark for one tip length (mm)."""
+    s = length / 20.0  # scale lengths from the 20 mm design
+    out: list[tuple[str, np.ndarray]] = []
+    for r in (4, 6, 8, 12, 20):
+        out.append((f"arc R{r}", arc(r * s, length)))
+    for a in (45, 90, 135):
+        out.append((f"J {a}deg", j_tip(8 * s, a, length)))
+    for r in (8, 12):
+        out.append((f"S R{r}", s_curve(r * s, length)))
+    for a, st in ((180, 8), (200, 6)):
+        out.append((f"hook {a}deg", shepherds_hook(st * s, a, length)))
+    for r, c in ((2, 10), (3, 15), (4, 20), (5, 30)):
+        out.append((f"helix r{r} p{c}", helix(r * s, c * s, length)))
+    for i in range(n_random):
+        out.append((f"random {i}", random_smooth(rng, length)))
+    return out
+
+
+# ---------------------------------------------------------------------------- helpers --
+def rms(pred: np.ndarray, target: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum((pred[1:] - target[1:]) ** 2, axis=1))))
+
+
+def lra_rms(target: np.ndarray, feeds: np.ndarray, m: int, limits: HardwareLimits,
+            rederive: bool) -> float:
+    """Baseline (a): LRA conversion, counts rounded, rolls on the grid (gauge as planner)."""
+    rolls, counts = lra_commands(target, THETA, m, rederive=rederive)
+    prob = Problem(kernels_for(feeds.size), target, feeds, THETA, m)
+    snapped = snap_to_grid(prob, counts, rolls, limits.roll_step_rad, free_gauge=True,
+                           max_passes=0)
+    return math.sqrt(max(snapped.cost, 0.0))
+
+
+def scipy_relaxed(target: np.ndarray, feeds: np.ndarray, starts: list[np.ndarray], m: int
+                  ) -> tuple[float, float]:
+    """The relaxed problem with scipy least_squares from the same starts: (s, RMS mm).
+
+    Same objective (mean squared point deviation), numpy forward model, 2-point
+    Jacobian, box bounds |u_kx|, |u_ky| <= M, then projection onto |u_k| <= M.
+    """
+    n = feeds.size
+    scale = 1.0 / math.sqrt(n)
+
+    def res(x: np.ndarray) -> np.ndarray:
+        return ((forward_points_bend_vectors(x.reshape(n, 2), THETA, feeds) - target)[1:]
+                .ravel() * scale)
+
+    t0 = time.perf_counter()
+    best = math.inf
+    for u0 in starts:
+        x0 = np.clip(np.asarray(u0, dtype=float).ravel(), -m + 1e-9, m - 1e-9)
+        u = least_squares(res, x0, bounds=(-m, m)).x.reshape(n, 2)
+        norm = np.hypot(u[:, 0], u[:, 1])
+        u[norm > m] *= (m / norm[norm > m])[:, None]
+        best = min(best, float(np.sum(res(u.ravel()) ** 2)))
+    return time.perf_counter() - t0, math.sqrt(best)
+
+
+def percentile(values: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values), q))
+
+
+# --------------------------------------------------------------------------- sections --
+def paper_round_trips(planner: Planner) -> list[dict]:
+    rows = []
+    for name in SHAPE_NAMES:
+        cmd = paper_shape(name)
+        target = forward_points(np.array(cmd.rolls_rad), np.array(cmd.counts) * THETA,
+                                np.array(cmd.feeds_mm))
+        plan = planner.plan(target)
+        rows.append({"shape": name, "counts_recovered": plan.counts == cmd.counts,
+                     "rms_mm": plan.rms_mm, "time_s": plan.wall_time_s})
+    return rows
+
+
+def catalogue_section(targets: list[tuple[str, np.ndarray]], m: int, repeats: int,
+                      exact: bool, desc: str) -> tuple[list[dict], list[float]]:
+    limits = HardwareLimits(max_pinches=m)
+    planner = Planner(Calibration(THETA), limits)
+    rows, times = [], []
+    for name, pts in tqdm(targets, desc=desc, file=sys.stderr, leave=False):
+        plan = None
+        for r in range(repeats):
+            plan = planner.plan(pts, rng=np.random.default_rng(r))
+            times.append(plan.wall_time_s)
+        t = [plan.wall_time_s]
+        target, feeds = plan.target_points_mm, np.array(plan.feeds_mm)
+        row = {
+            "target": name, "n": plan.n, "counts": list(plan.counts),
+            "rms_mm": plan.rms_mm, "mean_mm": plan.errors.mean, "max_mm": plan.errors.max,
+            "relaxed_rms_mm": plan.relaxed_rms_mm,
+            "lra_rms_mm": lra_rms(target, feeds, m, limits, rederive=False),
+            "lra_rederived_rms_mm": lra_rms(target, feeds, m, limits, rederive=True),
+            "naive_rms_mm": plan.rounding["naive_rms_mm"],
+            "naive_polished_rms_mm": plan.rounding["naive_polished_rms_mm"],
+            "time_s": t[0], "ipopt_status": plan.solver.status,
+        }
+        if exact:
+            ex = planner.plan(pts, exact=True)
+            row["exact_rms_mm"] = ex.rounding["exact_objective_rms_mm"]
+            row["heuristic_rms_mm"] = ex.rounding["heuristic_objective_rms_mm"]
+            row["exact_time_s"] = ex.solver.stage_times_s["exact"]
+            e, h = row["exact_rms_mm"], row["heuristic_rms_mm"]
+            row["gap_pct"] = 100 * (h / e - 1) if e > 0 else 0.0
+            row["within_1pct_or_2um"] = h <= max(1.01 * e, e + 0.002)
+        rows.append(row)
+    return rows, times
+
+
+def speed_vs_scipy(targets: list[tuple[str, np.ndarray]], m: int) -> list[dict]:
+    """Relaxed stage: compiled IPOPT vs scipy least_squares, same starts, same objective."""
+    limits = HardwareLimits(max_pinches=m)
+    planner = Planner(Calibration(THETA), limits)
+    rows = []
+    for name, pts in tqdm(targets, desc="scipy baseline", file=sys.stderr, leave=False):
+        prep = prepare_target(pts, segment_length_mm=2.0, tip_length_mm=20.0, limits=limits)
+        run = _Run(planner, prep, np.random.default_rng(0))
+        starts = run._starts(prep.points_mm)
+        t0 = time.perf_counter()
+        best = math.inf
+        for u0 in starts:  # every start, as scipy does (no early exit)
+            sol = run.nlp.solve(u0, prep.points_mm, prep.feeds_mm, THETA, m)
+            best = min(best, run._cost_u(sol.u, prep.points_mm))
+        t_ipopt = time.perf_counter() - t0
+        t_scipy, rms_scipy = scipy_relaxed(prep.points_mm, prep.feeds_mm, starts, m)
+        rows.append({"target": name, "ipopt_s": t_ipopt, "ipopt_rms_mm": math.sqrt(best),
+                     "scipy_s": t_scipy, "scipy_rms_mm": rms_scipy,
+                     "ratio": t_scipy / t_ipopt})
+    return rows
+
+
+def noise_section(cases: int, sigmas: tuple[float, ...], joints: bool) -> list[dict]:
+    """Count recovery under noise; ``joints``: the noisy points are taken as the joints
+    (no arc-length resampling), else resampled as any target (default planner mode)."""
+    n, m = 10, 3
+    planner = Planner(Calibration(THETA), HardwareLimits(max_pinches=m))
+    rng = np.random.default_rng(7)
+    seqs = [(rng.uniform(-math.pi, math.pi, n), rng.integers(0, m + 1, n))
+            for _ in range(cases)]
+    rows = []
+    for sigma in sigmas:
+        noise_rng = np.random.default_rng(2024)
+        same, exact_shape, times = 0, 0, []
+        for rolls, counts in tqdm(seqs, desc=f"noise {sigma}", file=sys.stderr, leave=False):
+            target = forward_points(rolls, counts * THETA, np.full(n, 2.0))
+            if sigma > 0:
+                target = target + np.vstack([np.zeros(3),
+                                             noise_rng.normal(0, sigma, (n, 3))])
+            plan = planner.plan(target, joints=joints)
+            same += plan.counts == tuple(int(c) for c in counts)
+            exact_shape += plan.rms_mm <= 1e-6
+            times.append(plan.wall_time_s)
+        rows.append({"sigma_mm": sigma, "joints": joints, "cases": cases,
+                     "same_counts": same,
+                     "rate": same / cases, "rms_le_1e-6": exact_shape,
+                     "median_time_s": statistics.median(times)})
+    return rows
+
+
+# ------------------------------------------------------------------------------ table --
+def _fmt_table(headers: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
+    line = "  ".join(h.rjust(w) for h, w in zip(headers, widths, strict=True))
+    out = [line, "-" * len(line)]
+    out += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(out)
+
+
+def report(res: dict) -> str:
+    parts = []
+    parts.append("1. paper shapes, round trip (n = 10, M = 3)")
+    parts.append(_fmt_table(["shape", "counts", "RMS mm", "ms"], [
+        [r["shape"], "same" if r["counts_recovered"] else "DIFF", f"{r['rms_mm']:.1e}",
+         f"{1e3 * r['time_s']:.1f}"] for r in res["paper"]]))
+    cat = res["catalogue"]
+    parts.append("\n2. catalogue, 20 mm (n = 10, l = 2 mm, M = 4, theta* = 7.263 deg); "
+                 "RMS in mm")
+    parts.append(_fmt_table(
+        ["target", "planner", "relaxed", "(a) LRA", "LRA re-der.", "(b) naive",
+         "naive+pol", "/ (a)", "ms"],
+        [[r["target"], f"{r['rms_mm']:.4f}", f"{r['relaxed_rms_mm']:.4f}",
+          f"{r['lra_rms_mm']:.4f}", f"{r['lra_rederived_rms_mm']:.4f}",
+          f"{r['naive_rms_mm']:.4f}", f"{r['naive_polished_rms_mm']:.4f}",
+          f"{r['rms_mm'] / r['lra_rms_mm']:.2f}", f"{1e3 * r['time_s']:.0f}"] for r in cat]))
+    s = res["summary"]
+    parts.append(
+        f"median RMS: planner {s['median_rms_mm']:.4f}, (a) LRA {s['median_lra_rms_mm']:.4f}"
+        f" -> ratio of medians {s['median_ratio_vs_lra']:.3f} (median per-target ratio "
+        f"{s['median_per_target_ratio_vs_lra']:.3f}; vs re-derived LRA "
+        f"{s['median_per_target_ratio_vs_lra_rederived']:.3f}); never worse than (b): "
+        f"{s['never_worse_than_b']}")
+    parts.append("\n3. exact mode, 12 mm (n = 6, M = 4): objective RMS in mm")
+    parts.append(_fmt_table(
+        ["target", "planner", "exact", "gap %", "ok", "exact s"],
+        [[r["target"], f"{r['heuristic_rms_mm']:.4f}", f"{r['exact_rms_mm']:.4f}",
+          f"{r['gap_pct']:.2f}", "yes" if r["within_1pct_or_2um"] else "NO",
+          f"{r['exact_time_s']:.1f}"] for r in res["exact"]]))
+    parts.append(f"within 1 % or 0.002 mm of exact: {s['exact_within']} of "
+                 f"{len(res['exact'])}; max gap {s['exact_max_gap_pct']:.2f} %")
+    parts.append("\n4. random command sequences (n = 10, M = 3), noise on every point but "
+                 "the base")
+    parts.append("   (target as: 'resampled' = default arc-length resampling; 'joints' = the "
+                 "noisy points taken as the joints)")
+    parts.append(_fmt_table(["sigma mm", "target as", "same counts", "rate", "RMS<=1e-6",
+                             "median ms"], [
+        [f"{r['sigma_mm']:g}", "joints" if r["joints"] else "resampled",
+         f"{r['same_counts']}/{r['cases']}", f"{100 * r['rate']:.1f}%",
+         f"{r['rms_le_1e-6']}", f"{1e3 * r['median_time_s']:.1f}"] for r in res["noise"]]))
+    parts.append("\n5. speed (n = 10, M = 4)")
+    parts.append(f"plan time over the catalogue ({s['plan_time_runs']} runs): median "
+                 f"{1e3 * s['median_plan_time_s']:.1f} ms, p95 {1e3 * s['p95_plan_time_s']:.1f}"
+                 f" ms (target: median < 50 ms)")
+    sp = res["scipy"]
+    parts.append(_fmt_table(
+        ["target", "IPOPT ms", "RMS", "scipy ms", "RMS", "scipy/IPOPT"],
+        [[r["target"], f"{1e3 * r['ipopt_s']:.1f}", f"{r['ipopt_rms_mm']:.4f}",
+          f"{1e3 * r['scipy_s']:.1f}", f"{r['scipy_rms_mm']:.4f}", f"{r['ratio']:.1f}"]
+         for r in sp]))
+    parts.append(f"relaxed stage, same starts: median time ratio scipy / IPOPT "
+                 f"{s['median_scipy_ratio']:.1f}x; IPOPT RMS <= scipy RMS (+1e-6) on "
+                 f"{s['ipopt_equal_or_better']} of {len(sp)}")
+    return "\n".join(parts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer targets and cases (a smoke run, not the reported numbers)")
+    args = ap.parse_args(argv)
+    n_random = 3 if args.quick else 8
+    cases = 20 if args.quick else 200
+    repeats = 1 if args.quick else 3
+    cat20 = catalogue(20.0, np.random.default_rng(2024), n_random=n_random)
+    cat12 = catalogue(12.0, np.random.default_rng(7), n_random=n_random)
+    if args.quick:
+        cat12 = cat12[::3]
+    # warm up the compiled solvers (built once per n) so that times are steady-state
+    warm = Planner(Calibration(THETA), HardwareLimits(max_pinches=4))
+    for _, pts in cat20[:2] + cat12[:1]:
+        warm.plan(pts)
+    t_start = time.perf_counter()
+    res: dict = {"paper": paper_round_trips(Planner(Calibration(THETA),
+                                                    HardwareLimits(max_pinches=3)))}
+    res["catalogue"], times = catalogue_section(cat20, 4, repeats, False, "catalogue 20 mm")
+    res["exact"], _ = catalogue_section(cat12, 4, 1, True, "exact 12 mm")
+    res["noise"] = (noise_section(cases, (0.0, 0.02), joints=False)
+                    + noise_section(cases, (0.02, 0.05, 0.1), joints=True))
+    res["scipy"] = speed_vs_scipy(cat20, 4)
+    cat = res["catalogue"]
+    ratios = [r["rms_mm"] / r["lra_rms_mm"] for r in cat]
+    res["summary"] = {
+        "median_rms_mm": statistics.median(r["rms_mm"] for r in cat),
+        "median_lra_rms_mm": statistics.median(r["lra_rms_mm"] for r in cat),
+        "median_ratio_vs_lra": statistics.median(r["rms_mm"] for r in cat)
+        / statistics.median(r["lra_rms_mm"] for r in cat),
+        "median_per_target_ratio_vs_lra": statistics.median(ratios),
+        "median_per_target_ratio_vs_lra_rederived": statistics.median(
+            r["rms_mm"] / r["lra_rederived_rms_mm"] for r in cat),
+        "never_worse_than_b": all(r["rms_mm"] <= r["naive_rms_mm"] + 1e-12 for r in cat),
+        "exact_within": sum(r["within_1pct_or_2um"] for r in res["exact"]),
+        "exact_max_gap_pct": max(r["gap_pct"] for r in res["exact"]),
+        "plan_time_runs": len(times),
+        "median_plan_time_s": statistics.median(times),
+        "p95_plan_time_s": percentile(times, 95),
+        "median_scipy_ratio": statistics.median(r["ratio"] for r in res["scipy"]),
+        "ipopt_equal_or_better": sum(r["ipopt_rms_mm"] <= r["scipy_rms_mm"] + 1e-6
+                                     for r in res["scipy"]),
+    }
+    res["meta"] = {"quick": args.quick, "python": platform.python_version(),
+                   "machine": platform.machine(), "cpus": os.cpu_count(),
+                   "wall_time_s": time.perf_counter() - t_start,
+                   "theta_per_pinch_deg": math.degrees(THETA),
+                   "command": "python benchmarks/bench_planner.py"
+                   + (" --quick" if args.quick else "")}
+    print(report(res))
+    write_atomic(RESULTS, json.dumps(res, indent=2, default=_json_default) + "\n")
+    print(f"\nwrote {RESULTS}")
+    return 0
+
+
+def _json_default(o):
+    if isinstance(o, np.integer | np.bool_):
+        return o.item()
+    if isinstance(o, np.floating):
+        return float(o)
+    raise TypeError(type(o).__name__)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
