@@ -38,7 +38,7 @@ class NlpOptions:
         IPOPT iteration limit per start.
     """
 
-    tol: float = 1e-10
+    tol: float = 1e-8
     max_iter: int = 200
 
 

@@ -104,8 +104,8 @@ class PlannerOptions:
     local_search_from: int = 1
     local_search_top: int = 8
     max_moves: int = 30
-    deep_candidates: int = 4
-    deep_starts: int = 12
+    deep_candidates: int = 3
+    deep_starts: int = 8
     exact_starts: int = 3
     free_gauge: bool = True
     rigid_rounds: int = 30
@@ -359,7 +359,7 @@ class _Run:
         counts = list(unique.values())
         polished = polish_many(problem, counts, [rolls] * len(counts), self.rng,
                                starts=opt.polish_starts, jitter=opt.roll_jitter_rad,
-                               max_iter=15)
+                               max_iter=12)
         self.candidates += len(polished)
         naive_polished = polished[0]
         seen = {c.counts.tobytes(): c for c in polished}
@@ -394,7 +394,7 @@ class _Run:
     def refine(self, problem: Problem, cand: Candidate) -> Candidate:
         """Polish one candidate to full precision from its own rolls."""
         out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
-                           self.feeds, problem.target, max_iter=60, rtol=1e-14)
+                           self.feeds, problem.target, max_iter=40, rtol=1e-13)
         if out.cost[0] <= cand.cost:
             return Candidate(cand.counts, out.x[0], float(out.cost[0]))
         return cand

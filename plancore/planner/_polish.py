@@ -42,7 +42,7 @@ class PolishOutcome:
 def levenberg_marquardt(resjac: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray,
                                                                           np.ndarray]],
                         x0: np.ndarray, *, max_iter: int = 40, rtol: float = 1e-9,
-                        atol: float = 1e-26) -> PolishOutcome:
+                        atol: float = 1e-26, xtol: float = 1e-10) -> PolishOutcome:
     """Minimise ``|r(x)|^2`` for a batch of independent problems.
 
     Parameters
@@ -51,9 +51,10 @@ def levenberg_marquardt(resjac: Callable[[np.ndarray, np.ndarray], tuple[np.ndar
         ``resjac(x, idx) -> (r (k, nr), J (k, nr, nv))`` for the rows ``idx`` of the batch.
     x0 : (K, nv) float
     max_iter : int
-    rtol, atol : float
+    rtol, atol, xtol : float
         An instance stops when an accepted step lowers its cost by less than
-        ``rtol * cost + atol``, or when its damping grows past 1e12.
+        ``rtol * cost + atol``, when a step is shorter than ``xtol`` in every variable,
+        or when its damping grows past 1e12.
 
     Returns
     -------
@@ -93,9 +94,11 @@ def levenberg_marquardt(resjac: Callable[[np.ndarray, np.ndarray], tuple[np.ndar
         lam[acc] = np.maximum(lam[acc] * 0.2, 1e-12)
         rej = idx[~better]
         lam[rej] *= 8.0
-        done_acc = decrease <= rtol * cost_old + atol
+        size = np.max(np.abs(step), axis=1)
+        done_acc = (decrease <= rtol * cost_old + atol) | (size[better] < xtol)
         active[acc[done_acc]] = False
-        active[rej[lam[rej] > 1e12]] = False
+        # a rejected step that is already tiny: converged to round-off
+        active[rej[(lam[rej] > 1e12) | (size[~better] < xtol)]] = False
     return PolishOutcome(x, cost, it)
 
 

@@ -28,6 +28,9 @@ import numpy as np
 from ._kernels import Kernels
 from ._polish import polish_global_roll, polish_rolls
 
+# relative cost decrease at which a search-stage polish stops; the winner is refined
+_SEARCH_RTOL = 1e-6
+
 
 @dataclass(frozen=True)
 class Candidate:
@@ -131,11 +134,11 @@ def box_candidates(problem: Problem, magnitude: np.ndarray, rolls: np.ndarray, *
 
 
 def deep_polish(problem: Problem, cands: list[Candidate], rng: np.random.Generator, *,
-                starts: int, max_iter: int = 25) -> list[Candidate]:
+                starts: int, max_iter: int = 15) -> list[Candidate]:
     """Polish each candidate's rolls from many starts: its own rolls and kicked copies.
 
-    A kick redraws the rolls of a random half of the segments uniformly on the circle,
-    so that out-of-plane optima far from a planar stationary point are reached.
+    A kick redraws the rolls of one, two or half of the bent segments uniformly on the
+    circle, so that out-of-plane optima far from a planar stationary point are reached.
 
     Returns
     -------
@@ -146,11 +149,20 @@ def deep_polish(problem: Problem, cands: list[Candidate], rng: np.random.Generat
     n, c = problem.n, len(cands)
     counts = np.repeat(np.array([x.counts for x in cands], dtype=float), starts, axis=0)
     rolls = np.repeat(np.array([x.rolls for x in cands]), starts, axis=0)
-    kick = rng.random((c * starts, n)) < 0.5
-    kick[::starts] = False
+    # start 0 as given; the others redraw 1, 2 or half of the bent segments' rolls
+    kick = np.zeros((c * starts, n), dtype=bool)
+    for row in range(c * starts):
+        s = row % starts
+        if s == 0:
+            continue
+        bent = np.flatnonzero(counts[row] > 0)
+        if bent.size == 0:
+            continue
+        size = (1, 2, max(1, bent.size // 2))[s % 3]
+        kick[row, rng.choice(bent, size=min(size, bent.size), replace=False)] = True
     rolls = np.where(kick, rng.uniform(-math.pi, math.pi, (c * starts, n)), rolls)
     out = polish_rolls(problem.kernels, counts, rolls, problem.theta, problem.feeds,
-                       problem.target, max_iter=max_iter)
+                       problem.target, max_iter=max_iter, rtol=_SEARCH_RTOL)
     cost = out.cost.reshape(c, starts)
     x = out.x.reshape(c, starts, n)
     best = np.argmin(cost, axis=1)
@@ -187,7 +199,7 @@ def polish_many(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarr
     noise = rng.normal(0.0, 1.0, size=(c, starts, n)) * scale[None, :, None]
     r0 = r0 + noise.reshape(c * starts, n)
     out = polish_rolls(problem.kernels, cm, r0, problem.theta, problem.feeds,
-                       problem.target, max_iter=max_iter)
+                       problem.target, max_iter=max_iter, rtol=_SEARCH_RTOL)
     cost = out.cost.reshape(c, starts)
     best = np.argmin(cost, axis=1)
     x = out.x.reshape(c, starts, n)
@@ -342,7 +354,7 @@ def local_search(problem: Problem, start: Candidate, relaxed_rolls: np.ndarray,
             if len(todo) == top:
                 break
         polished = polish_many(problem, todo, rolls, rng, starts=starts, jitter=jitter,
-                               max_iter=12)
+                               max_iter=10)
         for cand in polished:
             seen[cand.counts.tobytes()] = cand
         best = min(polished, key=lambda cand: cand.cost, default=current)
