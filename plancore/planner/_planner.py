@@ -157,6 +157,8 @@ class Planner:
                  options: PlannerOptions | None = None) -> None:
         if not isinstance(calibration, Calibration):
             raise InvalidValueError("calibration: expected a plancore.Calibration")
+        if limits is not None and not isinstance(limits, HardwareLimits):
+            raise InvalidValueError("limits: expected a plancore.HardwareLimits")
         self.calibration = calibration
         self.limits = HardwareLimits() if limits is None else limits
         self.options = PlannerOptions() if options is None else options

@@ -85,3 +85,13 @@ def test_target_is_required(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["plan"])
     assert exc.value.code == 2
+
+
+def test_joints_option_takes_rows_as_joints(tip_csv, tmp_path, capsys):
+    f, counts = tip_csv
+    out = tmp_path / "j"
+    assert main(["--target", str(f), "--out", str(out), "--joints", "--json",
+                 "--theta-deg", "7.263"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["target"]["joints"] is True and doc["commands"]["feeds_mm"] == [2.0] * 6
+    assert tuple(doc["commands"]["counts"]) == tuple(int(c) for c in counts)

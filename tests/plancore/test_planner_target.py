@@ -123,3 +123,16 @@ def test_load_csv_errors_name_the_line(tmp_path, text, needle):
 def test_load_csv_missing_file(tmp_path):
     with pytest.raises(TargetError, match="not found"):
         load_target_csv(tmp_path / "nope.csv")
+
+
+def test_joints_mode_uses_the_points_as_given():
+    rng = np.random.default_rng(0)
+    base = np.column_stack([np.zeros(6), np.zeros(6), np.arange(6) * 2.0])
+    noisy = base + np.vstack([np.zeros(3), rng.normal(0, 0.05, (5, 3))]) + [1.0, 1.0, 1.0]
+    prep = _prep(noisy, joints=True)
+    assert prep.n == 5 and prep.feed_mm == 2.0
+    np.testing.assert_allclose(prep.points_mm, noisy - noisy[0], atol=1e-12)
+    with pytest.raises(TargetError, match="within 25 %"):
+        _prep(np.array([[0, 0, 0], [0, 0, 2.0], [0, 0, 5.0]]), joints=True)
+    with pytest.raises(TargetError, match="exceed the shapeable tip"):
+        _prep(np.column_stack([np.zeros(12), np.zeros(12), np.arange(12) * 2.0]), joints=True)

@@ -49,6 +49,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="nominal segment length l, mm (default 2.0)")
     p.add_argument("--roll-step-deg", type=float, default=0.0, metavar="DEG",
                    help="nozzle roll resolution, degrees (default 0 = continuous)")
+    p.add_argument("--joints", action="store_true",
+                   help="the target's rows are the joints themselves (measured joint "
+                        "positions, base first), used as given with feeds of "
+                        "--segment-length instead of resampling by arc length")
     p.add_argument("--exact", action="store_true",
                    help="also enumerate every count vector (n <= 6 only) and keep the better")
     p.add_argument("--seed", type=int, default=0,
@@ -72,16 +76,26 @@ def limits_from_args(args: argparse.Namespace) -> HardwareLimits:
     return HardwareLimits(max_pinches=args.max_pinches, roll_step_rad=math.radians(step))
 
 
-def plan_from_args(args: argparse.Namespace) -> PlanResult:
-    """Run the planner on the target the arguments name (the library does the work)."""
+def target_from_args(args: argparse.Namespace) -> tuple[np.ndarray, dict, dict]:
+    """The target the arguments name: points (m, 3) mm, provenance, extra plan options.
+
+    One branch per target source of the ``target`` argument group; anatomy sources
+    (a vessel centerline and a path) add theirs here and pass ``shaft_direction``.
+    """
     points = load_target_csv(args.target)
     digest = hashlib.sha256(args.target.read_bytes()).hexdigest()
+    provenance = {"source": "csv", "path": str(args.target), "file_sha256": digest}
+    return points, provenance, {}
+
+
+def plan_from_args(args: argparse.Namespace) -> PlanResult:
+    """Run the planner on the target the arguments name (the library does the work)."""
+    points, provenance, extra = target_from_args(args)
     return plan_tip(
         points, calibration=calibration_from_args(args), limits=limits_from_args(args),
         segment_length_mm=args.segment_length, align=args.align, exact=args.exact,
-        rng=np.random.default_rng(args.seed),
-        provenance={"source": "csv", "path": str(args.target), "file_sha256": digest,
-                    "seed": args.seed},
+        joints=args.joints, rng=np.random.default_rng(args.seed),
+        provenance={**provenance, "seed": args.seed}, **extra,
     )
 
 
