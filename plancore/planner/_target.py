@@ -223,7 +223,7 @@ def prepare_target(
     joints : bool
         The m points are the joints p_(n+1) .. p_1 themselves (measured joint
         positions, n = m - 1): used as given, not resampled, every feed l. Each chord
-        must be within 25 % of l.
+        must be within 50 % of l.
 
     Returns
     -------
@@ -266,11 +266,11 @@ def _as_joints(pts: np.ndarray, length: float, l: float, tip_length_mm: float,
                limits: HardwareLimits, rotation: np.ndarray) -> PreparedTarget:
     n = pts.shape[0] - 1
     chords = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    bad = np.flatnonzero(np.abs(chords - l) > 0.25 * l)
+    bad = np.flatnonzero(np.abs(chords - l) > 0.5 * l)
     if bad.size:
         i = int(bad[0])
         raise TargetError(f"target (joints): chord {i} (points {i} and {i + 1}) is "
-                          f"{chords[i]:.4g} mm, not within 25 % of the segment length "
+                          f"{chords[i]:.4g} mm, not within 50 % of the segment length "
                           f"{l:g} mm; give the joints at the segment length, or leave the "
                           "joints option off to resample by arc length")
     if n * l > tip_length_mm + LENGTH_TOLERANCE_MM:

@@ -132,7 +132,7 @@ def test_joints_mode_uses_the_points_as_given():
     prep = _prep(noisy, joints=True)
     assert prep.n == 5 and prep.feed_mm == 2.0
     np.testing.assert_allclose(prep.points_mm, noisy - noisy[0], atol=1e-12)
-    with pytest.raises(TargetError, match="within 25 %"):
-        _prep(np.array([[0, 0, 0], [0, 0, 2.0], [0, 0, 5.0]]), joints=True)
+    with pytest.raises(TargetError, match="within 50 %"):
+        _prep(np.array([[0, 0, 0], [0, 0, 2.0], [0, 0, 5.5]]), joints=True)
     with pytest.raises(TargetError, match="exceed the shapeable tip"):
         _prep(np.column_stack([np.zeros(12), np.zeros(12), np.arange(12) * 2.0]), joints=True)
