@@ -391,12 +391,12 @@ class _Run:
                                         seen=seen)
                 self.moves += moves
         best = self.refine(problem, min(seen.values(), key=lambda c: c.cost))
-        return best, self.refine(problem, naive_polished), rolls
+        return best, naive_polished, rolls
 
     def refine(self, problem: Problem, cand: Candidate) -> Candidate:
         """Polish one candidate to full precision from its own rolls."""
         out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
-                           self.feeds, problem.target, max_iter=40, rtol=1e-13)
+                           self.feeds, problem.target, max_iter=30, rtol=1e-10)
         if out.cost[0] <= cand.cost:
             return Candidate(cand.counts, out.x[0], float(out.cost[0]))
         return cand
