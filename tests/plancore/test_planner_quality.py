@@ -120,3 +120,21 @@ def test_exact_mode_matches_brute_force():
             r = least_squares(res, np.array(s), xtol=1e-12, ftol=1e-12)
             best = min(best, _rms(forward_points(r.x, c * THETA, feeds), w))
     assert plan.rms_mm == pytest.approx(best, abs=1e-7)
+
+
+def test_polished_rolls_beat_planar_rolls_on_the_issue_j_tip(planner):
+    """Issue 3's measurement: J tip, straight 8 mm then radius 8 mm (n = 10, l = 2):
+    the same counts give 0.050 mm RMS with planar rolls and 0.019 mm polished."""
+    s = np.linspace(0.0, 20.0, 2001)
+    a = np.clip(s - 8.0, 0.0, None) / 8.0
+    j_tip = np.column_stack([np.zeros_like(s), -8.0 * (1 - np.cos(a)),
+                             np.minimum(s, 8.0) + 8.0 * np.sin(a)])
+    plan = planner.plan(j_tip)
+    target, feeds = plan.target_points_mm, np.array(plan.feeds_mm)
+    counts = np.array(plan.counts)
+    # best planar plan with these counts: one common roll, scanned finely
+    planar = min(_rms(forward_points(np.full(10, g), counts * THETA, feeds), target)
+                 for g in np.linspace(-math.pi, math.pi, 3601))
+    assert planar == pytest.approx(0.050, abs=0.001)
+    assert plan.rms_mm == pytest.approx(0.019, abs=0.001)
+    assert plan.rms_mm < 0.5 * planar
