@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from plancore import HardwareLimits
 from plancore.planner import TargetError, load_target_csv, prepare_target
@@ -136,3 +138,32 @@ def test_joints_mode_uses_the_points_as_given():
         _prep(np.array([[0, 0, 0], [0, 0, 2.0], [0, 0, 5.5]]), joints=True)
     with pytest.raises(TargetError, match="exceed the shapeable tip"):
         _prep(np.column_stack([np.zeros(12), np.zeros(12), np.arange(12) * 2.0]), joints=True)
+
+
+@st.composite
+def _polylines(draw):
+    m = draw(st.integers(2, 12))
+    steps = draw(st.lists(st.tuples(*[st.floats(-3, 3)] * 3), min_size=m - 1,
+                          max_size=m - 1))
+    steps = [s if np.linalg.norm(s) > 0.05 else (0.0, 0.0, 1.0) for s in steps]
+    start = draw(st.tuples(*[st.floats(-50, 50)] * 3))
+    return np.cumsum(np.vstack([start, steps]), axis=0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_polylines(), st.floats(0.5, 3.0))
+def test_resampled_joints_lie_on_the_target_at_equal_arc_length(points, l):
+    length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    assume(length <= 19.0 and length / max(1, math.ceil(length / l - 0.05)) >= 0.5)
+    prep = _prep(points, l=l, limits=HardwareLimits(feed_min_mm=0.01))
+    assert prep.points_mm.shape == (prep.n + 1, 3)
+    assert prep.n == max(1, math.ceil(length / l - 0.05))
+    np.testing.assert_allclose(prep.points_mm[0], 0.0)
+    # each joint is the input polyline's point at arc length j * feed (independent walk)
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    for j, p in enumerate(prep.points_mm):
+        s = min(j * prep.feed_mm, cum[-1])
+        i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
+        expected = points[i] + (s - cum[i]) / seg[i] * (points[i + 1] - points[i])
+        np.testing.assert_allclose(p, expected - points[0], atol=1e-9)
