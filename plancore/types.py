@@ -161,6 +161,8 @@ class HardwareLimits:
         Allowed segment feed range.
     roll_travel_rad : float or None, rad
         Total nozzle travel if the hardware limits it (cables), else None.
+    feed_step_mm : float, mm
+        Feed resolution of the linear stage (1 / steps per mm); 0 = continuous.
     """
 
     max_pinches: int = 4
@@ -168,6 +170,7 @@ class HardwareLimits:
     feed_min_mm: float = 0.5
     feed_max_mm: float = 5.0
     roll_travel_rad: float | None = None
+    feed_step_mm: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -185,6 +188,11 @@ class HardwareLimits:
             self, "feed_max_mm",
             check_finite_scalar("limits.feed_max_mm", self.feed_max_mm, low=self.feed_min_mm),
         )
+        object.__setattr__(
+            self, "feed_step_mm",
+            check_finite_scalar("limits.feed_step_mm", self.feed_step_mm, low=0,
+                                high=self.feed_min_mm),
+        )
         if self.roll_travel_rad is not None:
             object.__setattr__(
                 self, "roll_travel_rad",
@@ -198,6 +206,12 @@ class HardwareLimits:
         if self.roll_step_rad == 0:
             return roll.copy()
         return np.round(roll / self.roll_step_rad) * self.roll_step_rad
+
+    def feed_on_grid(self, feed_mm: float) -> float:
+        """The largest feed on the stage's grid not above ``feed_mm`` (mm)."""
+        if self.feed_step_mm == 0:
+            return float(feed_mm)
+        return math.floor(feed_mm / self.feed_step_mm + 1e-9) * self.feed_step_mm
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -129,7 +129,7 @@ def _limits_mismatch(plan_limits: HardwareLimits, profile: RobotProfile) -> list
     robot = profile.hardware_limits()
     diffs = []
     for name in ("max_pinches", "roll_step_rad", "feed_min_mm", "feed_max_mm",
-                 "roll_travel_rad"):
+                 "roll_travel_rad", "feed_step_mm"):
         a, b = getattr(plan_limits, name), getattr(robot, name)
         if not _close(a, b):
             diffs.append(f"{name} {a!r} vs {b!r}")

@@ -192,7 +192,8 @@ class RobotProfile:
         return HardwareLimits(max_pinches=lim["max_pinches"], roll_step_rad=self.roll_step_rad,
                               feed_min_mm=float(lim["feed_min_mm"]),
                               feed_max_mm=float(lim["feed_max_mm"]),
-                              roll_travel_rad=self.roll_travel_rad)
+                              roll_travel_rad=self.roll_travel_rad,
+                              feed_step_mm=1.0 / self.stage_steps_per_mm)
 
     def calibration(self, level: int | None = None) -> Calibration:
         """Calibration of pinch level ``level`` (default: the profile's default level)."""

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from plancore import Calibration, HardwareLimits, Wire, seal
+from plancore import Calibration, HardwareLimits, Wire
 from plancore.fileio import write_atomic
 from plancore.planner import PlanResult, plan_tip
 
@@ -40,6 +40,7 @@ class PipelineResult:
     planned_base_frame : (n+1, 3) float, mm, the planned tip in the target's base frame
     planned_patient : (n+1, 3) float, mm, or None: the planned tip in patient axes
     program : robot.Program, the compiled sequence
+    warnings : list of str, what a forced compile overrode
     files : dict name -> Path, filled by :func:`write_outputs`
     """
 
@@ -50,32 +51,31 @@ class PipelineResult:
     planned_base_frame: np.ndarray
     planned_patient: np.ndarray | None
     program: Any
+    warnings: list[str] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
 
 
-def to_target_frame(plan: PlanResult, points_plan_frame: np.ndarray) -> np.ndarray:
-    """Plan-frame points (m, 3) mm back into the target's own frame (inverse alignment)."""
-    a = plan.alignment
-    return (np.asarray(points_plan_frame, dtype=float) - a.translation_mm) @ a.rotation
-
-
-def _compile(document: dict[str, Any], profile: Any) -> Any:
+def _compile(document: dict[str, Any], profile: Any, force: bool) -> tuple[Any, list[str]]:
+    """Compile for ``profile``; a what-if plan (overridden theta or limits) needs force."""
     import robot
 
-    return robot.compile_plan(robot.check_plan(document, profile), profile)
+    checked = robot.check_plan(document, profile, force=force)
+    return robot.compile_plan(checked, profile), list(getattr(checked, "warnings", []))
 
 
-def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any) -> PipelineResult:
-    doc = plan.to_document()
-    doc["profile"] = {"name": profile.name, "sha256": profile.sha256}
-    planned = to_target_frame(plan, plan.predicted_points_mm)
+def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
+            force: bool) -> PipelineResult:
+    extras: dict[str, Any] = {"profile": {"name": profile.name, "sha256": profile.sha256}}
+    planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
     patient = None
     if target is not None:
-        doc["anatomy"] = {"target": target.to_dict(), "fit_check": fit.to_dict(),
-                          "planned_tip_patient_mm": _patient(target, planned).tolist()}
         patient = _patient(target, planned)
-    doc = seal(doc)
-    return PipelineResult(plan, doc, target, fit, planned, patient, _compile(doc, profile))
+        extras["anatomy"] = {"target": target.to_dict(), "fit_check": fit.to_dict(),
+                             "planned_tip_patient_mm": np.round(patient, 6).tolist()}
+    plan = plan.with_extras(**extras)
+    doc = plan.to_document()
+    program, warnings = _compile(doc, profile, force)
+    return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)
 
 
 def _patient(target: Any, base_points: np.ndarray) -> np.ndarray:
@@ -84,38 +84,41 @@ def _patient(target: Any, base_points: np.ndarray) -> np.ndarray:
 
 
 def plan_from_points(points_mm: np.ndarray, *, profile: Any, calibration: Calibration,
-                     limits: HardwareLimits, wire: Wire | None = None,
-                     segment_length_mm: float | None = None, align: str = "base",
-                     exact: bool = False, provenance: dict[str, Any] | None = None
-                     ) -> PipelineResult:
-    """Plan a point target (base frame unless ``align='rigid'``) and compile it."""
-    plan = plan_tip(points_mm, calibration=calibration, limits=limits, wire=wire,
-                    segment_length_mm=segment_length_mm, align=align, exact=exact,
-                    provenance=provenance)
-    return _finish(plan, profile, None, None)
+                     limits: HardwareLimits, force: bool = False,
+                     **plan_options: Any) -> PipelineResult:
+    """Plan a point target and compile it for ``profile``.
+
+    ``plan_options`` go to :func:`plancore.planner.plan_tip` (``wire``,
+    ``segment_length_mm``, ``align``, ``joints``, ``exact``, ``rng``, ``provenance``).
+    ``force`` compiles a plan whose calibration or limits differ from the profile's.
+    """
+    plan = plan_tip(points_mm, calibration=calibration, limits=limits, **plan_options)
+    return _finish(plan, profile, None, None, force)
 
 
 def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                      calibration: Calibration, limits: HardwareLimits, wire: Wire,
-                     segment_length_mm: float | None = None, exact: bool = False,
-                     landmarks: str | Path | None = None, units: str = "mm",
-                     coords: str | None = None, window_end_mm: float | None = None,
-                     centerlines: str | Path | None = None, backend: str = "voronoi",
-                     progress: bool = True) -> PipelineResult:
-    """Mesh (None = bundled phantom) -> named path -> tip target -> plan -> fit check."""
+                     force: bool = False, anatomy_options: dict[str, Any] | None = None,
+                     progress: bool = True, **plan_options: Any) -> PipelineResult:
+    """Mesh (None = bundled phantom) -> named path -> tip target -> plan -> fit check.
+
+    ``anatomy_options`` go to :func:`anatomy.target_from_vessel` (``landmarks``,
+    ``units``, ``coords``, ``window_end_mm``, ``centerlines``, ``backend``);
+    ``plan_options`` to :func:`plancore.planner.plan_tip`.
+    """
     import anatomy
 
-    target = anatomy.target_from_vessel(
-        mesh_path, path=path, landmarks=landmarks, units=units, coords=coords,
-        window_end_mm=window_end_mm, tip_length_mm=wire.tip_length_mm, progress=progress,
-        centerlines=centerlines, backend=backend)
+    target = anatomy.target_from_vessel(mesh_path, path=path,
+                                        tip_length_mm=wire.tip_length_mm, progress=progress,
+                                        **(anatomy_options or {}))
+    provenance = {"source": "anatomy", "path": path,
+                  "mesh": str(mesh_path) if mesh_path else "bundled phantom",
+                  **plan_options.pop("provenance", {})}
     plan = plan_tip(target.base_frame_points, calibration=calibration, limits=limits,
-                    wire=wire, segment_length_mm=segment_length_mm, exact=exact,
-                    provenance={"source": "anatomy", "path": path,
-                                "mesh": str(mesh_path) if mesh_path else "bundled phantom"})
-    planned = to_target_frame(plan, plan.predicted_points_mm)
+                    wire=wire, provenance=provenance, **plan_options)
+    planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
     fit = anatomy.fit_check(target, planned, wire.diameter_mm)
-    return _finish(plan, profile, target, fit)
+    return _finish(plan, profile, target, fit, force)
 
 
 def _points_csv(points: np.ndarray) -> str:
@@ -143,7 +146,7 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                                      robot.export_program(result.program, fmt))
     plan = result.plan
     files["target"] = write_atomic(out / "target.csv", _points_csv(
-        to_target_frame(plan, plan.target_points_mm)))
+        plan.alignment.to_input_frame(plan.target_points_mm)))
     if result.target is not None:
         import anatomy
 
@@ -195,24 +198,40 @@ def summary_text(result: PipelineResult) -> str:
     lines = []
     if result.target is not None:
         lines += result.target.summary_lines()
+    else:
+        lines.append(f"target   {plan.target.get('path', 'points')}")
     e = plan.errors
-    lines.append(f"plan     n = {plan.n} segments of {plan.feeds_mm[0]:.3f} mm, theta* = "
+    lines.append(f"plan     n = {plan.n} segments of {plan.feeds_mm[0]:.4f} mm, theta* = "
                  f"{plan.calibration.theta_per_pinch_deg:.3f} deg/pinch, "
-                 f"M = {plan.limits.max_pinches}")
-    lines.append("")
-    lines.append("  k  roll [deg]  pinches  feed [mm]  roll error [deg]")
+                 f"M = {plan.limits.max_pinches}, profile {prog.profile.name!r}")
+    lines += ["", "  seg  roll [deg]  pinches  feed [mm]  error [mm]  roll quant. [deg]"]
+    per_seg = e.per_point[::-1]  # errors run base to tip; joint p_k ends segment k
     for k in range(plan.n):
-        lines.append(f"{k + 1:3d}  {plan.rolls_deg[k]:10.3f}  {plan.counts[k]:7d}  "
-                     f"{plan.feeds_mm[k]:9.3f}  {math.degrees(prog.roll_error_rad[k]):16.4f}")
-    lines.append("")
-    lines.append(f"error    RMS {e.rms:.3f} mm, mean {e.mean:.3f} mm, max {e.max:.3f} mm "
-                 f"(min {e.min:.3f}); relaxed optimum RMS {plan.relaxed_rms_mm:.3f} mm")
-    lines.append(f"shaft    turn the shaft by {plan.global_roll_deg:+.1f} deg after loading "
-                 "(gauge roll: not sent to the robot)")
+        lines.append(f"  {k + 1:3d}  {plan.rolls_deg[k]:10.3f}  {plan.counts[k]:7d}  "
+                     f"{plan.feeds_mm[k]:9.4f}  {per_seg[k]:10.4f}  "
+                     f"{round(math.degrees(prog.roll_error_rad[k]), 4) + 0.0:17.4f}")
+    lines += ["  (segment 1 = most distal, shaped first; error at the segment's distal joint)",
+              "",
+              f"error    RMS {e.rms:.4f} mm, mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
+              f"min {e.min:.4f} mm; relaxed optimum RMS {plan.relaxed_rms_mm:.4f} mm "
+              "(lower bound)",
+              f"shaft    global roll {plan.global_roll_deg:+.3f} deg: turn the shaft by this "
+              "after loading (operator's torque; not sent to the robot)"]
+    if plan.alignment.mode == "rigid":
+        lines.append(f"rigid alignment: base offset {plan.alignment.base_offset_mm:.4f} mm "
+                     "(transform in plan.json: alignment)")
     if result.fit is not None:
         f = result.fit
-        verdict = "PENETRATES the wall" if f.penetrates else "inside the lumen"
-        lines.append(f"fit      min clearance {f.min_clearance_mm:.3f} mm at point "
+        verdict = "PENETRATES THE WALL" if f.penetrates else "inside the lumen"
+        lines.append(f"fit      min clearance to the wall {f.min_clearance_mm:.3f} mm at point "
                      f"{f.worst_point} ({verdict})")
-    lines.append(f"solver   {plan.solver.status}, {plan.wall_time_s * 1e3:.0f} ms")
+    s = plan.solver
+    lines.append(f"solver   IPOPT {s.status} ({s.iterations} iterations, {s.nlp_solves} "
+                 f"solves), {s.candidates} count vectors polished"
+                 + (f", exact mode over {s.exact_vectors} vectors" if s.exact else "")
+                 + f", {1000 * s.wall_time_s:.1f} ms")
+    for w in result.warnings:
+        lines.append(f"warning  {w} (compiled anyway: --force)")
+    if result.files:
+        lines.append("wrote    " + ", ".join(str(p) for p in result.files.values()))
     return "\n".join(lines)

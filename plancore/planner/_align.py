@@ -70,6 +70,10 @@ class Alignment:
         """Input-frame points (m, 3) mm -> plan frame (m, 3) mm."""
         return np.asarray(points, dtype=float) @ self.rotation.T + self.translation_mm
 
+    def to_input_frame(self, points: np.ndarray) -> np.ndarray:
+        """Plan-frame points (m, 3) mm -> the input target's frame (inverse of ``apply``)."""
+        return (np.asarray(points, dtype=float) - self.translation_mm) @ self.rotation
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "mode": self.mode,

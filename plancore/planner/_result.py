@@ -3,16 +3,25 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import metadata
 from typing import Any
 
 import numpy as np
 
+from .._errors import InvalidValueError
 from ..metrics import ShapeErrors
-from ..plandoc import PlanFormatError, seal, verify
+from ..plandoc import CHECKSUM_FIELD, PlanFormatError, seal, verify
 from ..types import Calibration, CommandSequence, HardwareLimits, Wire
 from ._align import Alignment
+
+# top-level fields of the plan document that the planner itself writes
+_PLANNER_FIELDS = (
+    "format", "version", CHECKSUM_FIELD, "wire", "calibration", "limits", "commands",
+    "global_roll_rad", "global_roll_deg", "alignment", "predicted_points_mm",
+    "target_points_mm", "errors", "relaxed_rms_mm", "rounding", "solver", "target",
+    "planner", "created_by",
+)
 
 
 def created_by() -> str:
@@ -137,6 +146,18 @@ class PlanResult:
     target: dict[str, Any]
     planner: dict[str, Any]
     created_by: str = field(default_factory=created_by)
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def with_extras(self, **fields: Any) -> PlanResult:
+        """A copy whose document carries extra top-level fields (profile, anatomy, ...).
+
+        Extra fields are covered by the checksum and survive
+        ``from_document(...).to_document()``; they may not shadow the planner's own.
+        """
+        clash = set(fields) & set(_PLANNER_FIELDS)
+        if clash:
+            raise InvalidValueError(f"extras: {sorted(clash)} are planner fields")
+        return replace(self, extras={**self.extras, **fields})
 
     # people-facing views -------------------------------------------------------------
     @property
@@ -201,6 +222,7 @@ class PlanResult:
             "planner": dict(self.planner),
             "created_by": self.created_by,
         }
+        doc.update(self.extras)
         return seal(doc)
 
     @classmethod
@@ -235,6 +257,7 @@ class PlanResult:
                 target=dict(doc["target"]),
                 planner=dict(doc["planner"]),
                 created_by=str(doc["created_by"]),
+                extras={k: v for k, v in doc.items() if k not in _PLANNER_FIELDS},
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise PlanFormatError(f"plan: not a planner result document ({exc!r}); it "

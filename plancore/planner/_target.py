@@ -250,6 +250,8 @@ def prepare_target(
     # equal feeds length / n, but never more than l: a target up to the tolerance longer
     # than n l (measurement noise) is compared over its first n l, the tail left unused
     feed = min(length / n, segment_length_mm, tip_length_mm / n)
+    # on the stage's grid, rounded down so the resampled target never runs past its end
+    feed = limits.feed_on_grid(feed)
     tol = LENGTH_TOLERANCE_MM
     if not limits.feed_min_mm - tol <= feed <= limits.feed_max_mm + tol:
         raise TargetError(

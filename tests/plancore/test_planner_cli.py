@@ -29,7 +29,9 @@ def tip_csv(tmp_path):
 def test_default_command_writes_a_verified_plan(tip_csv, tmp_path, capsys):
     f, counts = tip_csv
     out = tmp_path / "out"
-    assert main(["--target", str(f), "--out", str(out), "--theta-deg", "7.263"]) == 0
+    # the target's rolls are off the profile's 0.0375 deg grid: plan on a continuous grid
+    assert main(["--target", str(f), "--out", str(out), "--theta-deg", "7.263",
+                 "--roll-step-deg", "0"]) == 0
     text = capsys.readouterr().out
     assert "RMS" in text and "global roll" in text and str(out / "plan.json") in text
     doc = loads_plan((out / "plan.json").read_text(encoding="utf-8"))
@@ -81,9 +83,10 @@ def test_user_errors_exit_2_with_one_line(tip_csv, tmp_path, capsys, args, needl
     assert not out.exists()  # nothing half-written
 
 
-def test_target_is_required(capsys):
+def test_target_and_vessel_are_exclusive(tip_csv, tmp_path):
+    f, _ = tip_csv
     with pytest.raises(SystemExit) as exc:
-        main(["plan"])
+        main(["plan", "--target", str(f), "--vessel", str(f), "--out", str(tmp_path)])
     assert exc.value.code == 2
 
 

@@ -1,4 +1,11 @@
-"""``plan-tip plan`` (the default command): plan the commands for a target tip shape."""
+"""``plan-tip plan`` (the default command): plan a tip from a vessel path or a point target.
+
+Without a target option it plans ``--path`` (default ``ica_pcom``) on the bundled
+Circle of Willis phantom. Calibration and hardware limits come from the robot profile,
+so that plans and robot agree on one grid; ``--theta-deg``, ``--max-pinches`` and
+``--roll-step-deg`` override them for what-if plans (the robot refuses those unless
+forced). The work is done by :mod:`tipplan_cli.pipeline`.
+"""
 
 from __future__ import annotations
 
@@ -10,138 +17,165 @@ from pathlib import Path
 
 import numpy as np
 
-from plancore import Calibration, HardwareLimits, InvalidValueError
-from plancore.calibration import calibrate_from_chord
-from plancore.fileio import write_atomic
-from plancore.plandoc import dumps_plan
-from plancore.planner import ALIGN_MODES, PlanResult, load_target_csv, plan_tip
+from plancore import Calibration, HardwareLimits, InvalidValueError, Wire
+from plancore.planner import ALIGN_MODES, load_target_csv
+
+from .. import pipeline
+from ._common import load_robot_setup
 
 NAME = "plan"
-HELP = "plan roll-bend-advance commands for a target tip shape (the default command)"
+HELP = "plan a tip: vessel mesh + named path (default: the phantom), or a point target"
 EXAMPLES = """\
-  plan-tip --target tip.csv
-  plan-tip --target tip.csv --max-pinches 3 --theta-deg 7.263 --out plans/j-tip
-  plan-tip --target measured.csv --align rigid --json > plan.json
-  plan-tip --target short_tip.csv --exact"""
+  plan-tip                                       # ica_pcom on the bundled phantom
+  plan-tip --path ica-r_mca-r --out plans/right-mca
+  plan-tip --vessel cow.stl --path ica_pcom --format lra
+  plan-tip --vessel seg.stl --units m --landmarks seg.mrk.json --path ica_pcom
+  plan-tip --target tip.csv --max-pinches 3 --json > plan.json
+  plan-tip --target measured.csv --align rigid
+  plan-tip --path ica_pcom --send socket://127.0.0.1:5555"""
 
-# the paper's calibration (section "Model Tuning"): C_bar = 18.7 +/- 0.21 mm, n = 10, l = 2
-PAPER_CHORD_MM, PAPER_CHORD_STD_MM, PAPER_N, PAPER_L_MM = 18.7, 0.21, 10, 2.0
+DEFAULT_PATH = "ica_pcom"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    src = p.add_argument_group("target (one of)").add_mutually_exclusive_group(required=True)
-    src.add_argument("--target", type=Path, metavar="CSV",
-                     help="target centerline: CSV with columns x,y,z in mm, base (proximal) "
-                          "first, header optional")
-    p.add_argument("--out", type=Path, default=Path("plan-tip-out"), metavar="DIR",
-                   help="folder for plan.json (default ./plan-tip-out/)")
-    p.add_argument("--json", action="store_true",
-                   help="print the plan document on stdout instead of the table")
-    p.add_argument("--align", choices=ALIGN_MODES, default="base",
-                   help="base: the target is in the base frame (first point = base, shaft "
-                        "along +z); rigid: also fit the target's pose (measured shapes)")
-    p.add_argument("--max-pinches", type=int, default=4, metavar="M",
-                   help="largest bend count per segment (default 4)")
-    p.add_argument("--theta-deg", type=float, metavar="DEG",
-                   help="bend per pinch, degrees (default: the paper's chord calibration, "
-                        "18.7 mm over 10 x 2 mm -> 7.263 deg)")
-    p.add_argument("--segment-length", type=float, default=2.0, metavar="MM",
-                   help="nominal segment length l, mm (default 2.0)")
-    p.add_argument("--roll-step-deg", type=float, default=0.0, metavar="DEG",
-                   help="nozzle roll resolution, degrees (default 0 = continuous)")
-    p.add_argument("--joints", action="store_true",
-                   help="the target's rows are the joints themselves (measured joint "
-                        "positions, base first), used as given with feeds of "
-                        "--segment-length instead of resampling by arc length")
-    p.add_argument("--exact", action="store_true",
-                   help="also enumerate every count vector (n <= 6 only) and keep the better")
-    p.add_argument("--seed", type=int, default=0,
-                   help="seed of the planner's random starts (default 0)")
+    src = p.add_argument_group("target (default: --path on the bundled phantom)")
+    one = src.add_mutually_exclusive_group()
+    one.add_argument("--vessel", type=Path, metavar="MESH",
+                     help="vessel surface (STL, OBJ, PLY, OFF; VTP/VTK with vtk)")
+    one.add_argument("--target", type=Path, metavar="CSV",
+                     help="target centerline: CSV x,y,z in mm, base (proximal) first, header "
+                          "optional")
+    src.add_argument("--path", default=None, metavar="FROM_TO",
+                     help=f"named path, landmark or port names (default {DEFAULT_PATH}; "
+                          "e.g. ica_mca, port0_port3)")
+    an = p.add_argument_group("anatomy")
+    an.add_argument("--landmarks", type=Path, metavar="FILE",
+                    help="landmarks (.mrk.json or {name: [x, y, z]}); default: MESH.mrk.json "
+                         "or MESH.landmarks.json beside the mesh")
+    an.add_argument("--units", choices=("mm", "cm", "m"), default="mm",
+                    help="units of the mesh file (default mm)")
+    an.add_argument("--coords", choices=("ras", "lps"),
+                    help="axes of the mesh (default: what the file says, else LPS as 3D "
+                         "Slicer writes)")
+    an.add_argument("--window-end", type=float, metavar="MM",
+                    help="distal end of the tip window, mm along the path (negative: from "
+                         "its end); default 5 mm into the target branch past the last "
+                         "bifurcation")
+    an.add_argument("--tip-length", type=float, default=20.0, metavar="MM",
+                    help="shapeable tip length, mm (default 20)")
+    an.add_argument("--centerlines", type=Path, metavar="FILE",
+                    help="use these centerlines (VMTK/Slicer VTP, or CSV x,y,z,radius) "
+                         "instead of computing them")
+    an.add_argument("--backend", choices=("voronoi", "vmtk"), default="voronoi",
+                    help="centerline extraction (default voronoi, built in)")
+    pl = p.add_argument_group("planner")
+    pl.add_argument("--profile", type=Path, metavar="TOML",
+                    help="robot profile (default: the shipped one): calibration and limits")
+    pl.add_argument("--theta-deg", type=float, metavar="DEG",
+                    help="bend per pinch, degrees (default: the profile's calibration)")
+    pl.add_argument("--max-pinches", type=int, metavar="M",
+                    help="largest bend count per segment (default: the profile's)")
+    pl.add_argument("--roll-step-deg", type=float, metavar="DEG",
+                    help="nozzle roll resolution, degrees, 0 = continuous (default: the "
+                         "profile's)")
+    pl.add_argument("--segment-length", type=float, default=2.0, metavar="MM",
+                    help="nominal segment length l, mm (default 2.0)")
+    pl.add_argument("--align", choices=ALIGN_MODES, default="base",
+                    help="base: the target is in the base frame (first point = base, shaft "
+                         "along +z); rigid: also fit the target's pose (measured shapes)")
+    pl.add_argument("--joints", action="store_true",
+                    help="the target's rows are the joints themselves (measured joint "
+                         "positions), not resampled by arc length")
+    pl.add_argument("--exact", action="store_true",
+                    help="also enumerate every count vector (n <= 6 only) and keep the better")
+    pl.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    pl.add_argument("--force", action="store_true",
+                    help="compile (and send) a plan whose calibration or limits differ from "
+                         "the profile's")
+    out = p.add_argument_group("output")
+    out.add_argument("--out", type=Path, default=Path("plan-tip-out"), metavar="DIR",
+                     help="output folder (default ./plan-tip-out/)")
+    out.add_argument("--format", choices=tuple(pipeline.SEQUENCE_FILES), default="csv",
+                     help="format of the compiled sequence file (default csv)")
+    out.add_argument("--no-report", action="store_true", help="skip the PNG figures")
+    out.add_argument("--json", action="store_true",
+                     help="print the plan document on stdout instead of the summary")
+    out.add_argument("--send", metavar="URL",
+                     help="after planning, send to the robot at URL (as 'plan-tip send')")
+    out.add_argument("--yes", action="store_true",
+                     help="with --send: do not ask before the first bend (scripts)")
 
 
-def calibration_from_args(args: argparse.Namespace) -> Calibration:
-    """``--theta-deg`` if given, else the paper's chord calibration."""
+def _setup(args: argparse.Namespace) -> tuple:
+    """Profile, calibration and limits, with the command line's what-if overrides."""
+    profile, calibration, limits = load_robot_setup(args.profile)
+    overridden = False
     if args.theta_deg is not None:
-        return Calibration.from_degrees(args.theta_deg, method="manual")
-    return calibrate_from_chord(PAPER_CHORD_MM, PAPER_N, PAPER_L_MM,
-                                PAPER_CHORD_STD_MM).to_calibration()
+        calibration = Calibration.from_degrees(args.theta_deg, method="manual")
+        overridden = True
+    if args.roll_step_deg is not None:
+        step = args.roll_step_deg
+        if not (math.isfinite(step) and 0 <= step <= 180):
+            raise InvalidValueError(f"--roll-step-deg {step!r} is invalid; allowed: 0 "
+                                    "(continuous) to 180 degrees")
+        limits = HardwareLimits(limits.max_pinches, math.radians(step), limits.feed_min_mm,
+                                limits.feed_max_mm, limits.roll_travel_rad)
+        overridden = True
+    if args.max_pinches is not None:
+        limits = HardwareLimits(args.max_pinches, limits.roll_step_rad, limits.feed_min_mm,
+                                limits.feed_max_mm, limits.roll_travel_rad)
+        overridden = True
+    return profile, calibration, limits, overridden
 
 
-def limits_from_args(args: argparse.Namespace) -> HardwareLimits:
-    """Hardware limits from ``--max-pinches`` and ``--roll-step-deg``."""
-    step = args.roll_step_deg
-    if not (math.isfinite(step) and 0 <= step <= 180):
-        raise InvalidValueError(f"--roll-step-deg {step!r} is invalid; allowed: 0 (continuous) "
-                                "to 180 degrees")
-    return HardwareLimits(max_pinches=args.max_pinches, roll_step_rad=math.radians(step))
+def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
+    """Run the pipeline on the target the arguments name (the library does the work)."""
+    profile, calibration, limits, overridden = _setup(args)
+    force = args.force or overridden
+    wire = Wire(tip_length_mm=args.tip_length)
+    options = {"segment_length_mm": args.segment_length, "exact": args.exact,
+               "rng": np.random.default_rng(args.seed)}
+    if args.target is not None:
+        if args.path is not None:
+            raise InvalidValueError("--path names a vessel path; it does not go with --target")
+        points = load_target_csv(args.target)
+        digest = hashlib.sha256(args.target.read_bytes()).hexdigest()
+        provenance = {"source": "csv", "path": str(args.target), "file_sha256": digest,
+                      "seed": args.seed}
+        return pipeline.plan_from_points(
+            points, profile=profile, calibration=calibration, limits=limits, force=force,
+            wire=wire, align=args.align, joints=args.joints, provenance=provenance, **options)
+    if args.align != "base" or args.joints:
+        raise InvalidValueError("--align rigid and --joints are for --target point files; "
+                                "anatomy targets come with their own base frame")
+    anatomy_options = {"landmarks": args.landmarks, "units": args.units,
+                       "coords": args.coords, "window_end_mm": args.window_end,
+                       "centerlines": args.centerlines, "backend": args.backend}
+    return pipeline.plan_from_vessel(
+        args.vessel, args.path or DEFAULT_PATH, profile=profile, calibration=calibration,
+        limits=limits, wire=wire, force=force, anatomy_options=anatomy_options,
+        progress=sys.stderr.isatty(), provenance={"seed": args.seed}, **options)
 
 
-def target_from_args(args: argparse.Namespace) -> tuple[np.ndarray, dict, dict]:
-    """The target the arguments name: points (m, 3) mm, provenance, extra plan options.
+def _send(args: argparse.Namespace, plan_path: Path) -> int:
+    from . import send
 
-    One branch per target source of the ``target`` argument group; anatomy sources
-    (a vessel centerline and a path) add theirs here and pass ``shaft_direction``.
-    """
-    points = load_target_csv(args.target)
-    digest = hashlib.sha256(args.target.read_bytes()).hexdigest()
-    provenance = {"source": "csv", "path": str(args.target), "file_sha256": digest}
-    return points, provenance, {}
-
-
-def plan_from_args(args: argparse.Namespace) -> PlanResult:
-    """Run the planner on the target the arguments name (the library does the work)."""
-    points, provenance, extra = target_from_args(args)
-    return plan_tip(
-        points, calibration=calibration_from_args(args), limits=limits_from_args(args),
-        segment_length_mm=args.segment_length, align=args.align, exact=args.exact,
-        joints=args.joints, rng=np.random.default_rng(args.seed),
-        provenance={**provenance, "seed": args.seed}, **extra,
-    )
-
-
-def format_table(result: PlanResult, plan_path: Path) -> str:
-    """The readable summary printed by default."""
-    e = result.errors
-    lines = [
-        f"plan for {result.target.get('path', 'target')}: n = {result.n} segments, "
-        f"feed {result.feeds_mm[0]:.4f} mm, theta* = "
-        f"{result.calibration.theta_per_pinch_deg:.3f} deg, M = {result.limits.max_pinches}",
-        "",
-        "  seg  roll [deg]  pinches  feed [mm]  error [mm]",
-    ]
-    # errors run base to tip (joints p_n .. p_1): joint p_k ends segment k
-    per_seg = e.per_point[::-1]
-    for k in range(result.n):
-        lines.append(f"  {k + 1:3d}  {result.rolls_deg[k]:10.3f}  {result.counts[k]:7d}  "
-                     f"{result.feeds_mm[k]:9.4f}  {per_seg[k]:10.4f}")
-    lines += [
-        "",
-        "  (segment 1 = most distal, shaped first; error at the segment's distal joint)",
-        f"RMS {e.rms:.4f} mm, mean {e.mean:.4f} mm, min {e.min:.4f} mm, max {e.max:.4f} mm",
-        f"relaxed optimum (continuous counts) RMS {result.relaxed_rms_mm:.4f} mm",
-        f"global roll about the shaft {result.global_roll_deg:.3f} deg "
-        "(operator's shaft torque; not sent to the robot)",
-    ]
-    if result.alignment.mode == "rigid":
-        lines.append(f"rigid alignment: base offset {result.alignment.base_offset_mm:.4f} mm "
-                     "(transform in plan.json: alignment)")
-    s = result.solver
-    lines += [
-        f"solver: IPOPT {s.status} ({s.iterations} iterations, {s.nlp_solves} solves), "
-        f"{s.candidates} count vectors polished"
-        + (f", exact mode over {s.exact_vectors} vectors" if s.exact else "")
-        + f", {1000 * s.wall_time_s:.1f} ms",
-        f"wrote {plan_path}",
-    ]
-    return "\n".join(lines)
+    send_args = argparse.Namespace(plan=plan_path, port=args.send, baud=send.DEFAULT_BAUD,
+                                   profile=args.profile, force=args.force or False,
+                                   dry_run=False, yes=args.yes, restart=False, estop=False)
+    return send.run(send_args)
 
 
 def run(args: argparse.Namespace) -> int:
-    result = plan_from_args(args)
-    text = dumps_plan(result.to_document())
-    plan_path = write_atomic(args.out / "plan.json", text)
+    result = result_from_args(args)
+    files = pipeline.write_outputs(result, args.out, fmt=args.format,
+                                   figures=not args.no_report)
     if args.json:
-        sys.stdout.write(text)
+        sys.stdout.write(files["plan"].read_text(encoding="utf-8"))
     else:
-        print(format_table(result, plan_path))
+        print(pipeline.summary_text(result))
+    if args.send:
+        if args.json:
+            raise InvalidValueError("--send asks before bending; it does not go with --json")
+        return _send(args, files["plan"])
     return 0

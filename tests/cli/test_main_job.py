@@ -1,0 +1,137 @@
+"""The main job end to end on the bundled phantom: files and the numbers in them."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import threading
+
+import numpy as np
+import pytest
+from matplotlib import image as mpimg
+
+import robot
+from plancore import forward_points, loads_plan
+from tipplan_cli.main import main
+
+EXPECTED_FILES = ("plan.json", "sequence.csv", "target.csv", "centerlines.csv",
+                  "report_vessel_path.png", "report_target_vs_plan.png",
+                  "report_segment_errors.png")
+
+
+@pytest.fixture(scope="module")
+def phantom_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("phantom")
+    assert main(["--out", str(out)]) == 0  # no arguments: ica_pcom on the phantom
+    return out
+
+
+def test_all_files_are_written(phantom_run):
+    for name in EXPECTED_FILES:
+        assert (phantom_run / name).stat().st_size > 0, name
+
+
+def test_plan_numbers_are_consistent_with_the_model(phantom_run):
+    doc = loads_plan((phantom_run / "plan.json").read_text(encoding="utf-8"))
+    cmd, cal, lim = doc["commands"], doc["calibration"], doc["limits"]
+    counts = np.array(cmd["counts"])
+    assert counts.min() >= 0 and counts.max() <= lim["max_pinches"]
+    # rolls on the profile's grid
+    steps = np.array(cmd["rolls_rad"]) / lim["roll_step_rad"]
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+    # the predicted shape is the forward model of the commands (recomputed here)
+    pred = forward_points(cmd["rolls_rad"], counts * cal["theta_per_pinch_rad"],
+                          cmd["feeds_mm"])
+    np.testing.assert_allclose(pred, doc["predicted_points_mm"], atol=1e-9)
+    # the stored errors are the point distances at the joints (base left out)
+    e = np.linalg.norm(pred[1:] - np.array(doc["target_points_mm"])[1:], axis=1)
+    np.testing.assert_allclose(e, doc["errors"]["per_point_mm"], atol=1e-9)
+    assert doc["errors"]["rms_mm"] == pytest.approx(math.sqrt(np.mean(e**2)), abs=1e-12)
+    # the feeds cover the 20 mm window: n = 10 segments of about 2 mm
+    assert len(counts) == 10 and sum(cmd["feeds_mm"]) == pytest.approx(20.0, abs=0.1)
+    # a follower of the ICA into the PComm within a few tenths of a millimetre
+    assert doc["errors"]["rms_mm"] < 0.4
+    assert doc["relaxed_rms_mm"] <= doc["errors"]["rms_mm"] + 1e-9
+
+
+def test_anatomy_target_and_fit_check_are_in_the_plan(phantom_run):
+    doc = json.loads((phantom_run / "plan.json").read_text(encoding="utf-8"))
+    anat = doc["anatomy"]
+    target = np.array(anat["target"]["patient_points_mm"])
+    tip = np.array(anat["planned_tip_patient_mm"])
+    # the planned tip starts where the window starts, in patient coordinates
+    np.testing.assert_allclose(tip[0], target[0], atol=1e-4)
+    # and ends near the window's distal end (within the plan's worst error)
+    assert np.linalg.norm(tip[-1] - target[-1]) < doc["errors"]["max_mm"] + 0.05
+    fit = anat["fit_check"]
+    assert fit["penetrates_wall"] is False and fit["min_clearance_mm"] > 0
+    assert doc["profile"]["sha256"] == robot.load_profile().sha256
+
+
+def test_sequence_csv_matches_the_plan(phantom_run):
+    doc = json.loads((phantom_run / "plan.json").read_text(encoding="utf-8"))
+    rows = list(csv.DictReader((phantom_run / "sequence.csv").read_text().splitlines()))
+    assert len(rows) == 10
+    for k, row in enumerate(rows):
+        assert int(row["k"]) == k + 1
+        assert int(row["pinches"]) == doc["commands"]["counts"][k]
+        assert float(row["feed_mm"]) == pytest.approx(doc["commands"]["feeds_mm"][k], abs=1e-3)
+        diff = (float(row["roll_deg"]) - doc["commands"]["rolls_deg"][k] + 180) % 360 - 180
+        assert abs(diff) < 1e-3
+
+
+def test_centerlines_csv_has_radii(phantom_run):
+    rows = list(csv.DictReader((phantom_run / "centerlines.csv").read_text().splitlines()))
+    radii = np.array([float(r["radius"]) for r in rows])
+    # the phantom's radii range from the ACoA (0.6 mm) to the cavernous ICA (2.5 mm)
+    assert radii.min() > 0.3 and radii.max() < 3.0
+
+
+def test_report_figures_are_real_images(phantom_run):
+    for name in EXPECTED_FILES:
+        if name.endswith(".png"):
+            img = mpimg.imread(phantom_run / name)
+            assert img.shape[0] > 300 and img.shape[1] > 500
+            assert img[..., :3].std() > 0.05  # not a blank canvas
+
+
+def test_json_prints_the_plan_document(tmp_path, capsys):
+    assert main(["--path", "ica_mca", "--out", str(tmp_path), "--json", "--no-report"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
+    assert printed["anatomy"]["target"]["kind"] == "anatomy"
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--path", "ica_nowhere"], "nowhere"),
+    (["--path", "ica"], "FROM_TO"),
+])
+def test_anatomy_user_errors_exit_2_with_one_line(tmp_path, capsys, argv, needle):
+    out = tmp_path / "never"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error" in err[0]
+    assert not out.exists()
+
+
+def test_plan_and_send_to_the_virtual_robot(tmp_path, capsys):
+    profile = robot.load_profile()
+    hw = robot.VirtualBenchHardware(profile)
+    fw = robot.VirtualFirmware(hw, rng=np.random.default_rng(1))
+    stop, ready = threading.Event(), []
+    t = threading.Thread(target=robot.serve_tcp, args=(fw, "127.0.0.1", 0),
+                         kwargs={"stop": stop, "on_ready": ready.append}, daemon=True)
+    t.start()
+    while not ready:
+        stop.wait(0.01)
+    try:
+        assert main(["--path", "ica_pcom", "--out", str(tmp_path), "--no-report",
+                     "--send", ready[0], "--yes"]) == 0
+    finally:
+        stop.set()
+        t.join(5)
+    doc = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
+    # the virtual robot shaped exactly the planned wire, every pinch once
+    np.testing.assert_allclose(hw.wire.shape(), doc["predicted_points_mm"], atol=1e-9)
+    assert len(hw.pinches) == sum(doc["commands"]["counts"])
