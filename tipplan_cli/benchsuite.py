@@ -19,13 +19,20 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from plancore import Calibration, HardwareLimits, TipplanError, paper_shape, predict_shape
+from plancore import (
+    Calibration,
+    HardwareLimits,
+    TipplanError,
+    Wire,
+    paper_shape,
+    predict_shape,
+)
 from plancore.paper_validation import (
     bias_only_table,
     fit_execution_noise,
@@ -92,7 +99,9 @@ def round_trips(calibration: Calibration, limits: HardwareLimits, *,
 # ------------------------------------------------------------ simulated open loop ----
 def _fit_seed(args: tuple[int, int, tuple[str, ...]]) -> Any:
     seed, n_wires, shapes = args
-    return fit_execution_noise(rng=np.random.default_rng(seed), n_wires=n_wires,
+    paper = paper_table_i()
+    target = replace(paper, rows={s: paper.rows[s] for s in shapes})
+    return fit_execution_noise(target, rng=np.random.default_rng(seed), n_wires=n_wires,
                                shapes=list(shapes), label=f"fit seed {seed}")
 
 
@@ -110,6 +119,8 @@ def open_loop(*, seeds: Sequence[int] = (0,), n_wires: int = 1000,
     if not table_shapes:
         raise TipplanError("bench: the open-loop part needs at least one of C, S, Angled, "
                            "Hook in --shapes")
+    if set(table_shapes) != set(paper.shapes):  # compare on the shapes asked for
+        paper = replace(paper, rows={s: paper.rows[s] for s in table_shapes})
     bias = bias_only_table(shapes=table_shapes)
     fits = []
     for fit in map_fn(_fit_seed, [(int(s), int(n_wires), table_shapes) for s in seeds]):
@@ -140,6 +151,7 @@ class _AnatomyTask:
     mesh: str | None
     path: str
     units: str
+    profile_path: str | None
     calibration: Calibration
     limits: HardwareLimits
     tip_length_mm: float
@@ -147,35 +159,38 @@ class _AnatomyTask:
 
 
 def _anatomy(task: _AnatomyTask) -> dict[str, Any]:
-    import anatomy
+    import robot
+
+    from .pipeline import plan_from_vessel
 
     row: dict[str, Any] = {"case": task.label, "mesh": task.mesh or "phantom (bundled)",
                            "path": task.path}
     t0 = time.perf_counter()
     try:
-        target = anatomy.target_from_vessel(task.mesh, path=task.path, units=task.units,
-                                            tip_length_mm=task.tip_length_mm, progress=False)
-        t1 = time.perf_counter()
-        plan = plan_tip(target.base_frame_points, calibration=task.calibration,
-                        limits=task.limits, provenance=target.to_dict())
-        fit = anatomy.fit_check(target, plan.predicted_points_mm, task.wire_diameter_mm)
+        result = plan_from_vessel(
+            task.mesh, task.path, profile=robot.load_profile(task.profile_path),
+            calibration=task.calibration, limits=task.limits,
+            wire=Wire(tip_length_mm=task.tip_length_mm, diameter_mm=task.wire_diameter_mm),
+            anatomy_options={"units": task.units}, progress=False)
     except TipplanError as exc:
         return {**row, "status": "refused", "reason": str(exc)}
+    plan, fit = result.plan, result.fit
     e = plan.errors
     return {**row, "status": "ok", "n": plan.n, "counts": list(plan.counts),
             "min_mm": e.min, "max_mm": e.max, "mean_mm": e.mean, "rms_mm": e.rms,
             "relaxed_rms_mm": plan.relaxed_rms_mm,
             "min_clearance_mm": fit.min_clearance_mm, "penetrates": bool(fit.penetrates),
-            "anatomy_time_s": t1 - t0, "plan_time_s": plan.wall_time_s}
+            "wall_time_s": time.perf_counter() - t0, "plan_time_s": plan.wall_time_s}
 
 
 def anatomy_tasks(calibration: Calibration, limits: HardwareLimits, *,
+                  profile_path: str | None = None,
                   phantom_paths: Sequence[str] = PHANTOM_PATHS,
                   meshes_dir: Path | None = None, tip_length_mm: float = 20.0,
                   wire_diameter_mm: float = 0.64) -> list[_AnatomyTask]:
     """The phantom's named paths, and inlet-to-outlet paths of each real mesh found."""
-    tasks = [_AnatomyTask(f"phantom {p}", None, p, "mm", calibration, limits, tip_length_mm,
-                          wire_diameter_mm) for p in phantom_paths]
+    tasks = [_AnatomyTask(f"phantom {p}", None, p, "mm", profile_path, calibration, limits,
+                          tip_length_mm, wire_diameter_mm) for p in phantom_paths]
     if meshes_dir is not None and meshes_dir.is_dir():
         import anatomy
 
@@ -189,8 +204,8 @@ def anatomy_tasks(calibration: Calibration, limits: HardwareLimits, *,
                 continue
             for j in range(1, len(ports)):
                 tasks.append(_AnatomyTask(f"{name} port0_port{j}", str(mesh), f"port0_port{j}",
-                                          units, calibration, limits, tip_length_mm,
-                                          wire_diameter_mm))
+                                          units, profile_path, calibration, limits,
+                                          tip_length_mm, wire_diameter_mm))
     return tasks
 
 
@@ -223,14 +238,14 @@ def format_round_trips(rows: list[dict[str, Any]]) -> str:
 
 def format_anatomy(rows: list[dict[str, Any]]) -> str:
     lines = [f"{'case':<44} {'n':>3} {'min-max [mm]':>13} {'mean':>6} {'RMS':>6} "
-             f"{'clear.':>7} {'wall':>5}", "-" * 92]
+             f"{'clear.':>7} {'wall':>5} {'time s':>6}", "-" * 99]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"{r['case']:<44} refused: {r['reason'][:60]}")
             continue
         lines.append(f"{r['case']:<44} {r['n']:>3} {r['min_mm']:6.3f}-{r['max_mm']:<6.3f} "
                      f"{r['mean_mm']:6.3f} {r['rms_mm']:6.3f} {r['min_clearance_mm']:7.3f} "
-                     f"{'HIT' if r['penetrates'] else 'ok':>5}")
+                     f"{'HIT' if r['penetrates'] else 'ok':>5} {r['wall_time_s']:6.1f}")
     ok = [r for r in rows if r["status"] == "ok"]
     if ok:
         lines.append("-" * 92)

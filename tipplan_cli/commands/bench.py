@@ -73,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
               for s in args.shapes]
     _, calibration, limits = load_robot_setup(args.profile)
     meshes = args.meshes if args.meshes is not None else _default_meshes()
-    anatomy_tasks = (benchsuite.anatomy_tasks(calibration, limits, meshes_dir=meshes)
+    anatomy_tasks = (benchsuite.anatomy_tasks(
+        calibration, limits, meshes_dir=meshes,
+        profile_path=None if args.profile is None else str(args.profile))
                      if "anatomy" in args.parts else [])
     total = ((len(shapes) if "round-trip" in args.parts else 0)
              + (args.seeds if "open-loop" in args.parts else 0) + len(anatomy_tasks))

@@ -1,0 +1,48 @@
+"""``plan-tip bench`` and its library functions, on small cases."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import robot
+from tipplan_cli import benchsuite
+from tipplan_cli.main import main
+
+
+def test_round_trip_and_open_loop_parts(tmp_path, capsys):
+    out = tmp_path / "bench"
+    assert main(["bench", "--parts", "round-trip", "open-loop", "--shapes", "C", "S", "Helix",
+                 "--seeds", "1", "--wires", "60", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "Table I" in text and "0.04-0.52" in text  # the paper's C row is printed beside
+    doc = json.loads((out / "bench.json").read_text(encoding="utf-8"))
+    rows = {r["shape"]: r for r in doc["round_trip"]}
+    assert set(rows) == {"C", "S", "Helix"}
+    for r in rows.values():
+        assert r["same_counts"] and r["rms_mm"] < 1e-9
+    fit = doc["open_loop"]["fit"]
+    assert fit["residual_rms_mm"] > 0
+    for name in ("predicted_vs_realized_centerlines.png", "segment_wise_errors.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_anatomy_rows_place_the_plan_in_the_vessel():
+    profile = robot.load_profile()
+    tasks = benchsuite.anatomy_tasks(profile.calibration(), profile.hardware_limits(),
+                                     phantom_paths=("ica_mca",))
+    (row,) = benchsuite.anatomy_targets(tasks)
+    assert row["status"] == "ok" and row["rms_mm"] < 0.3
+    # the ICA-to-MCA tip follows a lumen of radius >= 1.5 mm: it must clear the wall
+    assert not row["penetrates"] and row["min_clearance_mm"] > 0.3
+
+
+def test_bad_options_exit_2(capsys):
+    assert main(["bench", "--shapes", "Zigzag"]) == 2
+    assert "Zigzag" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag", ["--jobs", "--seeds", "--wires"])
+def test_counts_must_be_positive(flag, capsys):
+    assert main(["bench", flag, "0"]) == 2
