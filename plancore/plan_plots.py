@@ -81,11 +81,11 @@ def plot_target_vs_plan(
     *,
     title: str = "",
 ) -> Path:
-    """Target and planned tip in the base frame, three views, joints coloured by error.
+    """Target and planned tip, three views, joints coloured by error (base: black square).
 
     Parameters
     ----------
-    target_points, predicted_points : (n+1, 3) float, mm, base frame, base first
+    target_points, predicted_points : (n+1, 3) float, mm, one common frame, base first
     per_point_errors : (n,) float, mm, joints base to tip (base left out)
     """
     plt = _pyplot()
@@ -102,7 +102,7 @@ def plot_target_vs_plan(
                     [target_points[k, j], predicted_points[k, j]], color="tab:red", lw=1)
         sc = ax.scatter(predicted_points[1:, i], predicted_points[1:, j], c=err, cmap="viridis",
                         vmin=0, vmax=vmax, s=22, zorder=3)
-        ax.plot(0, 0, "ks", ms=5)
+        ax.plot(target_points[0, i], target_points[0, j], "ks", ms=5)
         ax.set_xlabel(f"{a} [mm]")
         ax.set_ylabel(f"{b} [mm]")
         ax.set_aspect("equal", adjustable="datalim")

@@ -27,6 +27,12 @@ SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequ
                   "firmware": "sequence.firmware.txt", "json": "sequence.json"}
 
 
+# every file a run may write (stale ones from an earlier run in the same folder are removed)
+OUTPUT_FILES = ("plan.json", *SEQUENCE_FILES.values(), "target.csv", "centerlines.csv",
+                "centerlines.vtp", "report_vessel_path.png", "report_target_vs_plan.png",
+                "report_segment_errors.png")
+
+
 @dataclass
 class PipelineResult:
     """Everything one run produced (before writing files).
@@ -55,12 +61,26 @@ class PipelineResult:
     files: dict[str, Path] = field(default_factory=dict)
 
 
-def _compile(document: dict[str, Any], profile: Any, force: bool) -> tuple[Any, list[str]]:
-    """Compile for ``profile``; a what-if plan (overridden theta or limits) needs force."""
+def _compile(document: dict[str, Any], profile: Any, what_if: bool
+             ) -> tuple[Any, list[str]]:
+    """Compile for ``profile``.
+
+    A what-if plan (theta or limits overridden) is compiled with the mismatch accepted;
+    if the profile cannot execute it at all (e.g. more pinches than it allows), the
+    plan is kept without a compiled sequence and the reason is returned as a warning.
+    """
     import robot
 
-    checked = robot.check_plan(document, profile, force=force)
-    return robot.compile_plan(checked, profile), list(getattr(checked, "warnings", []))
+    try:
+        checked = robot.check_plan(document, profile, force=what_if)
+        program = robot.compile_plan(checked, profile)
+    except robot.RobotError as exc:
+        if not what_if:
+            raise
+        return None, [f"not compiled for profile {profile.name!r}: {exc}"]
+    notes = [f"what-if plan: {w}; the robot refuses it unless 'plan-tip send --force'"
+             for w in getattr(checked, "warnings", ())]
+    return program, notes
 
 
 def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
@@ -75,7 +95,30 @@ def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
     plan = plan.with_extras(**extras)
     doc = plan.to_document()
     program, warnings = _compile(doc, profile, force)
+    warnings += _diagnose(plan)
     return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)
+
+
+def _diagnose(plan: PlanResult) -> list[str]:
+    """Notes on plans that cannot follow their target well, with what to change."""
+    notes = []
+    m = plan.limits.max_pinches
+    at_max = [k + 1 for k, c in enumerate(plan.counts) if c == m]
+    if plan.errors.max > 0.5 and len(at_max) >= max(2, plan.n // 4):
+        notes.append(f"segments {at_max} use the maximum of {m} pinches and the max error is "
+                     f"{plan.errors.max:.2f} mm: the target bends more than {m} x "
+                     f"{plan.calibration.theta_per_pinch_deg:.2f} deg per segment allows "
+                     "(raise the profile's max_pinches or shorten --tip-length)")
+    pts = np.asarray(plan.target_points_mm)
+    first = pts[1] - pts[0]
+    cos_z = float(first[2] / max(np.linalg.norm(first), 1e-12))
+    if plan.alignment.mode == "base" and cos_z < math.cos(math.radians(60)) \
+            and plan.errors.rms > 0.5:
+        notes.append(f"the target leaves its base at {math.degrees(math.acos(cos_z)):.0f} deg "
+                     "from the shaft (+z) and fits poorly: point targets are in the base frame "
+                     "(first point = base, shaft along +z); for a shape of unknown pose use "
+                     "--align rigid")
+    return notes
 
 
 def _patient(target: Any, base_points: np.ndarray) -> np.ndarray:
@@ -142,8 +185,9 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
     out = Path(out_dir)
     files: dict[str, Path] = {}
     files["plan"] = write_atomic(out / "plan.json", dumps_plan(result.document))
-    files["sequence"] = write_atomic(out / SEQUENCE_FILES[fmt],
-                                     robot.export_program(result.program, fmt))
+    if result.program is not None:
+        files["sequence"] = write_atomic(out / SEQUENCE_FILES[fmt],
+                                         robot.export_program(result.program, fmt))
     plan = result.plan
     files["target"] = write_atomic(out / "target.csv", _points_csv(
         plan.alignment.to_input_frame(plan.target_points_mm)))
@@ -157,6 +201,11 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                 out / "centerlines.vtp", result.target.centerlines)
     if figures:
         files.update(_figures(result, out))
+    # an earlier run's outputs that this run did not rewrite would be mistaken for its own
+    written = {p.name for p in files.values()}
+    for name in OUTPUT_FILES:
+        if name not in written:
+            (out / name).unlink(missing_ok=True)
     result.files = files
     return files
 
@@ -178,12 +227,16 @@ def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:
         figs["figure_vessel"] = plot_vessel_placement(
             t.path.path.points, t.patient_points, result.planned_patient,
             out / "report_vessel_path.png", network_lines=others,
+            axis_labels=(("x (L)", "y (P)", "z (S)") if str(t.vessel.coordinate_system)
+                         .upper().startswith("LPS") else ("x (R)", "y (A)", "z (S)")),
             title=f"{t.path.name}: vessel path, target window and planned tip "
                   f"(patient axes, {t.vessel.coordinate_system})")
+    to_target = plan.alignment.to_input_frame
+    frame = "base frame of the vessel" if result.target is not None else "target file's frame"
     figs["figure_target"] = plot_target_vs_plan(
-        plan.target_points_mm, plan.predicted_points_mm, plan.errors.per_point,
-        out / "report_target_vs_plan.png",
-        title=f"Target vs planned tip (plan frame): RMS {plan.errors.rms:.3f} mm, "
+        to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
+        plan.errors.per_point, out / "report_target_vs_plan.png",
+        title=f"Target vs planned tip ({frame}): RMS {plan.errors.rms:.3f} mm, "
               f"max {plan.errors.max:.3f} mm")
     s = arc_length(plan.predicted_points_mm)[1:]
     figs["figure_errors"] = plot_error_along_wire(
@@ -201,15 +254,17 @@ def summary_text(result: PipelineResult) -> str:
     else:
         lines.append(f"target   {plan.target.get('path', 'points')}")
     e = plan.errors
+    profile = f", profile {prog.profile.name!r}" if prog is not None else " (not compiled)"
     lines.append(f"plan     n = {plan.n} segments of {plan.feeds_mm[0]:.4f} mm, theta* = "
                  f"{plan.calibration.theta_per_pinch_deg:.3f} deg/pinch, "
-                 f"M = {plan.limits.max_pinches}, profile {prog.profile.name!r}")
+                 f"M = {plan.limits.max_pinches}{profile}")
     lines += ["", "  seg  roll [deg]  pinches  feed [mm]  error [mm]  roll quant. [deg]"]
     per_seg = e.per_point[::-1]  # errors run base to tip; joint p_k ends segment k
     for k in range(plan.n):
         lines.append(f"  {k + 1:3d}  {plan.rolls_deg[k]:10.3f}  {plan.counts[k]:7d}  "
                      f"{plan.feeds_mm[k]:9.4f}  {per_seg[k]:10.4f}  "
-                     f"{round(math.degrees(prog.roll_error_rad[k]), 4) + 0.0:17.4f}")
+                     + (f"{round(math.degrees(prog.roll_error_rad[k]), 4) + 0.0:17.4f}"
+                        if prog is not None else f"{'-':>17}"))
     lines += ["  (segment 1 = most distal, shaped first; error at the segment's distal joint)",
               "",
               f"error    RMS {e.rms:.4f} mm, mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
@@ -231,7 +286,7 @@ def summary_text(result: PipelineResult) -> str:
                  + (f", exact mode over {s.exact_vectors} vectors" if s.exact else "")
                  + f", {1000 * s.wall_time_s:.1f} ms")
     for w in result.warnings:
-        lines.append(f"warning  {w} (compiled anyway: --force)")
+        lines.append(f"warning  {w}")
     if result.files:
         lines.append("wrote    " + ", ".join(str(p) for p in result.files.values()))
     return "\n".join(lines)

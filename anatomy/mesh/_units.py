@@ -21,6 +21,10 @@ def unit_scale(units: str) -> float:
     return UNIT_TO_MM[key]
 
 
+# a whole-body arterial tree is under a metre and a half; larger means units misread
+MAX_PLAUSIBLE_EXTENT_MM = 1500.0
+
+
 def check_extent(vertices_mm: np.ndarray, units: str, source: str) -> None:
     """Stop on a mesh whose size shows that its units were misread.
 
@@ -38,3 +42,9 @@ def check_extent(vertices_mm: np.ndarray, units: str, source: str) -> None:
         raise UnitsError(f"{source}: bounding box {dims} {units} is too small for a vessel "
                          f"tree; the file is almost surely in metres: rerun with "
                          f"--units {guess}")
+    if float(ext.max()) > MAX_PLAUSIBLE_EXTENT_MM:
+        in_file = ext / unit_scale(units)
+        dims = " x ".join(f"{e:.3g}" for e in in_file)
+        raise UnitsError(f"{source}: bounding box {dims} {units} is {float(ext.max()):.0f} mm "
+                         f"across, too large for a vessel tree (> {MAX_PLAUSIBLE_EXTENT_MM:g} "
+                         "mm); the file is probably in mm: rerun with --units mm")

@@ -245,7 +245,10 @@ def prepare_target(
     if length > tip_length_mm + slack:
         raise TargetError(f"target: length {length:.6g} mm exceeds the shapeable tip "
                           f"({tip_length_mm:g} mm); shorten the target or use a wire with a "
-                          "longer tip")
+                          "longer tip (plan-tip: --tip-length)")
+    if length < 0.1:  # a 20 mm tip written in metres is 0.02 long
+        raise TargetError(f"target: length {length:.6g} mm is far too short for a wire tip; "
+                          "targets are in mm: is the file in metres? multiply by 1000")
     n = max(1, math.ceil(length / segment_length_mm - SEGMENT_COUNT_TOLERANCE))
     # equal feeds length / n, but never more than l: a target up to the tolerance longer
     # than n l (measurement noise) is compared over its first n l, the tail left unused

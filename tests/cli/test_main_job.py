@@ -135,3 +135,49 @@ def test_plan_and_send_to_the_virtual_robot(tmp_path, capsys):
     # the virtual robot shaped exactly the planned wire, every pinch once
     np.testing.assert_allclose(hw.wire.shape(), doc["predicted_points_mm"], atol=1e-9)
     assert len(hw.pinches) == sum(doc["commands"]["counts"])
+
+
+def test_a_tip_through_the_wall_exits_3_and_is_not_sent(tmp_path, capsys):
+    # the ACA takes off at about 100 deg: 4 pinches of 7.26 deg per 2 mm cannot follow it
+    assert main(["--path", "ica_aca", "--out", str(tmp_path), "--no-report"]) == 3
+    err = capsys.readouterr().err
+    assert "penetrates the vessel wall" in err
+    doc = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
+    assert doc["anatomy"]["fit_check"]["penetrates_wall"] is True
+    assert main(["--path", "ica_aca", "--out", str(tmp_path), "--no-report",
+                 "--send", "socket://127.0.0.1:9", "--yes"]) == 2
+    assert "nothing was sent" in capsys.readouterr().err
+
+
+def test_a_mesh_read_in_the_wrong_units_is_refused(tmp_path, capsys):
+    from anatomy.phantom import bundled_mesh_path
+
+    assert main(["--vessel", str(bundled_mesh_path()), "--units", "m", "--path", "ica_pcom",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "--units mm" in capsys.readouterr().err
+
+
+def test_what_if_limits_keep_the_feed_grid_and_stale_files_go(tmp_path, capsys):
+    rolls = np.zeros(5)
+    pts = forward_points(rolls, np.full(5, 6 * math.radians(7.263)), np.full(5, 2.0))
+    f = tmp_path / "hook.csv"
+    f.write_text("\n".join(",".join(f"{v:.9f}" for v in p) for p in pts) + "\n")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "report_vessel_path.png").write_bytes(b"old run")
+    # 6 pinches: more than the profile's 4, so the plan is written but not compiled
+    assert main(["--target", str(f), "--max-pinches", "6", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "not compiled" in text
+    doc = json.loads((out / "plan.json").read_text(encoding="utf-8"))
+    assert doc["commands"]["counts"] == [6] * 5
+    assert doc["limits"]["feed_step_mm"] == pytest.approx(1 / 320)
+    assert not (out / "sequence.csv").exists()
+    assert not (out / "report_vessel_path.png").exists()  # stale file of another run
+
+
+def test_a_target_in_metres_gets_a_units_hint(tmp_path, capsys):
+    f = tmp_path / "m.csv"
+    f.write_text("0,0,0\n0,0,0.01\n0,0.001,0.02\n")
+    assert main(["--target", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert "metres" in capsys.readouterr().err

@@ -13,11 +13,12 @@ import argparse
 import hashlib
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from plancore import Calibration, HardwareLimits, InvalidValueError, Wire
+from plancore import Calibration, InvalidValueError, Wire
 from plancore.planner import ALIGN_MODES, load_target_csv
 
 from .. import pipeline
@@ -32,9 +33,13 @@ EXAMPLES = """\
   plan-tip --vessel seg.stl --units m --landmarks seg.mrk.json --path ica_pcom
   plan-tip --target tip.csv --max-pinches 3 --json > plan.json
   plan-tip --target measured.csv --align rigid
-  plan-tip --path ica_pcom --send socket://127.0.0.1:5555"""
+  plan-tip --path ica_pcom --send socket://127.0.0.1:5555
+  exit status: 0 ok; 2 bad input (one line on stderr); 3 planned and written, but the tip
+  penetrates the vessel wall (--send refuses it unless --force)"""
 
 DEFAULT_PATH = "ica_pcom"
+# planned and written, but the tip would penetrate the vessel wall
+EXIT_PENETRATES = 3
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -52,7 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     an.add_argument("--landmarks", type=Path, metavar="FILE",
                     help="landmarks (.mrk.json or {name: [x, y, z]}); default: MESH.mrk.json "
                          "or MESH.landmarks.json beside the mesh")
-    an.add_argument("--units", choices=("mm", "cm", "m"), default="mm",
+    an.add_argument("--units", choices=("mm", "cm", "m"), default=None,
                     help="units of the mesh file (default mm)")
     an.add_argument("--coords", choices=("ras", "lps"),
                     help="axes of the mesh (default: what the file says, else LPS as 3D "
@@ -118,12 +123,10 @@ def _setup(args: argparse.Namespace) -> tuple:
         if not (math.isfinite(step) and 0 <= step <= 180):
             raise InvalidValueError(f"--roll-step-deg {step!r} is invalid; allowed: 0 "
                                     "(continuous) to 180 degrees")
-        limits = HardwareLimits(limits.max_pinches, math.radians(step), limits.feed_min_mm,
-                                limits.feed_max_mm, limits.roll_travel_rad)
+        limits = replace(limits, roll_step_rad=math.radians(step))
         overridden = True
     if args.max_pinches is not None:
-        limits = HardwareLimits(args.max_pinches, limits.roll_step_rad, limits.feed_min_mm,
-                                limits.feed_max_mm, limits.roll_travel_rad)
+        limits = replace(limits, max_pinches=args.max_pinches)
         overridden = True
     return profile, calibration, limits, overridden
 
@@ -136,8 +139,9 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
     options = {"segment_length_mm": args.segment_length, "exact": args.exact,
                "rng": np.random.default_rng(args.seed)}
     if args.target is not None:
-        if args.path is not None:
-            raise InvalidValueError("--path names a vessel path; it does not go with --target")
+        if args.path is not None or args.units is not None:
+            raise InvalidValueError("--path and --units are for --vessel meshes; a --target "
+                                    "file is in mm, base first")
         points = load_target_csv(args.target)
         digest = hashlib.sha256(args.target.read_bytes()).hexdigest()
         provenance = {"source": "csv", "path": str(args.target), "file_sha256": digest,
@@ -148,7 +152,7 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
     if args.align != "base" or args.joints:
         raise InvalidValueError("--align rigid and --joints are for --target point files; "
                                 "anatomy targets come with their own base frame")
-    anatomy_options = {"landmarks": args.landmarks, "units": args.units,
+    anatomy_options = {"landmarks": args.landmarks, "units": args.units or "mm",
                        "coords": args.coords, "window_end_mm": args.window_end,
                        "centerlines": args.centerlines, "backend": args.backend}
     return pipeline.plan_from_vessel(
@@ -167,6 +171,8 @@ def _send(args: argparse.Namespace, plan_path: Path) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.send and args.json:
+        raise InvalidValueError("--send asks before bending; it does not go with --json")
     result = result_from_args(args)
     files = pipeline.write_outputs(result, args.out, fmt=args.format,
                                    figures=not args.no_report)
@@ -174,8 +180,21 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(files["plan"].read_text(encoding="utf-8"))
     else:
         print(pipeline.summary_text(result))
+    if args.json:  # the summary, which carries the warnings, was not printed
+        for note in result.warnings:
+            print(f"plan-tip plan: warning: {note}", file=sys.stderr)
+    penetrates = result.fit is not None and result.fit.penetrates
+    if penetrates:
+        print(f"plan-tip plan: warning: the planned tip penetrates the vessel wall (clearance "
+              f"{result.fit.min_clearance_mm:.3f} mm at point {result.fit.worst_point})"
+              + (f"; see {files['figure_vessel']}" if "figure_vessel" in files else ""),
+              file=sys.stderr)
     if args.send:
-        if args.json:
-            raise InvalidValueError("--send asks before bending; it does not go with --json")
+        if result.program is None:
+            raise InvalidValueError("--send: the plan was not compiled for this profile "
+                                    "(see the warning); nothing was sent")
+        if penetrates and not args.force:
+            raise InvalidValueError("--send refused: the planned tip penetrates the vessel "
+                                    "wall; nothing was sent (--force sends it anyway)")
         return _send(args, files["plan"])
-    return 0
+    return EXIT_PENETRATES if penetrates else 0
