@@ -31,7 +31,12 @@ def polygon_chord(theta: float | np.ndarray, n: int, segment_length_mm: float) -
 def _check_chord_inputs(chord_mm: float, n: int, segment_length_mm: float) -> tuple:
     n = check_int("segments (n)", n, low=2)
     l = check_finite_scalar("segment_length_mm", segment_length_mm, low=0, low_open=True)
-    c = check_finite_scalar("chord_mm", chord_mm)
+    domain = (f"0 < chord < n * l = {n * l:g} mm (open interval: a straight wire or a closed "
+              "loop has no unique bend)")
+    try:
+        c = check_finite_scalar("chord_mm", chord_mm)
+    except InvalidValueError:
+        raise fail("chord_mm", chord_mm, domain) from None
     if not 0 < c < n * l:
         raise fail("chord_mm", c, f"0 < chord < n * l = {n * l:g} mm (open interval: "
                                   "a straight wire or a closed loop has no unique bend)")
@@ -146,8 +151,18 @@ def calibrate_from_chord(chord_mm: float, n: int, segment_length_mm: float,
     if sd == 0:
         return ChordCalibration(theta, theta, theta, "none", c, 0.0, n, l)
     lo, hi = _interval(c - sd, c + sd, n, l)
-    return ChordCalibration(theta, lo, hi, "chord +/- sigma", c, sd, n, l,
-                            sigma_interval_rad=(lo, hi))
+    kind = "chord +/- sigma" + _clip_note(c - sd, c + sd, n, l)
+    return ChordCalibration(theta, lo, hi, kind, c, sd, n, l, sigma_interval_rad=(lo, hi))
+
+
+def _clip_note(c_low: float, c_high: float, n: int, l: float) -> str:
+    """Say so when the chord interval leaves the equation's domain (0, n l)."""
+    notes = []
+    if c_high >= n * l:
+        notes.append(f"chord + spread = {c_high:.3g} mm >= n l = {n * l:g} mm")
+    if c_low <= 0:
+        notes.append(f"chord - spread = {c_low:.3g} mm <= 0")
+    return f"; clipped at the domain edge: {', '.join(notes)}" if notes else ""
 
 
 def calibrate_from_trials(chords_mm: Any, n: int, segment_length_mm: float,
@@ -174,6 +189,7 @@ def calibrate_from_trials(chords_mm: Any, n: int, segment_length_mm: float,
     theta = solve_chord(c, n, l)
     lo, hi = _interval(c - half, c + half, n, l)
     sig = _interval(c - sd, c + sd, n, l) if sd > 0 else (theta, theta)
-    return ChordCalibration(theta, lo, hi, f"{confidence:.0%} CI of the mean (Student t)",
+    kind = f"{confidence:.0%} CI of the mean (Student t)" + _clip_note(c - half, c + half, n, l)
+    return ChordCalibration(theta, lo, hi, kind,
                             c, sd, n, l, n_trials=int(chords.size),
                             chord_ci_mm=(c - half, c + half), sigma_interval_rad=sig)

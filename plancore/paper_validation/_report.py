@@ -77,8 +77,12 @@ def format_fit(fit: NoiseFit) -> str:
     for p, v, se, b in zip(fit.parameters, fit.values, fit.std_errors, fit.at_bound,
                            strict=True):
         unit, scale = ("deg", math.degrees) if p.endswith("_rad") else ("mm", float)
-        se_txt = f" +/- {scale(se):.3g}" if np.isfinite(se) else " (s.e. n/a)"
-        lines.append(f"  {p:<24s} = {scale(v):7.3f} {unit}{se_txt}"
+        label = p.removesuffix("_rad").removesuffix("_mm")  # the unit is printed after
+        # a standard error larger than the value says the table does not pin it down
+        se_txt = (" (s.e. n/a)" if not np.isfinite(se) else
+                  f" +/- {scale(se):.3g} {unit}" if abs(se) <= abs(v) else
+                  f" (not identifiable from the table: s.e. {scale(se):.3g} {unit})")
+        lines.append(f"  {label:<20s} = {scale(v):7.3f} {unit}{se_txt}"
                      + ("  [at bound]" if b else ""))
     n = fit.noise
     if fit.jacobian_cosine is not None:
