@@ -49,6 +49,9 @@ def build_parser(modules: dict[str, ModuleType]) -> argparse.ArgumentParser:
         "Without a subcommand, 'plan' runs. Units: mm inside; angles in degrees on the "
         "command line.",
         epilog="commands:\n" + "\n".join(lines) + "\n\nexamples:\n" + examples
+        + "\n\nexit status: 0 ok; 2 bad input, a broken file or a lost link (one line on "
+        "stderr, nothing half-written); 3 (plan) planned and written, but the tip penetrates "
+        "the vessel wall, so --send refuses it unless --force"
         + "\n\n'plan-tip COMMAND --help' shows the options of one command.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

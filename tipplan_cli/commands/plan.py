@@ -33,9 +33,7 @@ EXAMPLES = """\
   plan-tip --vessel seg.stl --units m --landmarks seg.mrk.json --path ica_pcom
   plan-tip --target tip.csv --max-pinches 3 --json > plan.json
   plan-tip --target measured.csv --align rigid
-  plan-tip --path ica_pcom --send socket://127.0.0.1:5555
-  exit status: 0 ok; 2 bad input (one line on stderr); 3 planned and written, but the tip
-  penetrates the vessel wall (--send refuses it unless --force)"""
+  plan-tip --path ica_pcom --send socket://127.0.0.1:5555"""
 
 DEFAULT_PATH = "ica_pcom"
 # planned and written, but the tip would penetrate the vessel wall
