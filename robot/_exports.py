@@ -14,6 +14,13 @@ same numbers:
   bend angle, deg (pinches x theta*). Both carry the same numbers.
 - ``firmware``: the program as the firmware receives it: a ``SET`` line and one
   ``STEP`` line per step (the frame bodies of ``docs/protocol.md``), ``;`` comments.
+
+Human-facing text (csv, lra, ybc, the firmware header comments) prints degrees and mm
+with :data:`DEG_DECIMALS` / :data:`MM_DECIMALS` decimals, trailing zeros stripped
+(``-12.45``, not ``-12.450000000000001``). That is far finer than the motor grids
+(the paper bench: 0.0375 deg per nozzle microstep, 1/320 mm per stage microstep, both
+exact in 6 decimals), so a parser recovers every motor position exactly by rounding to
+the grid; the ``firmware`` STEP lines carry the motor units themselves.
 """
 
 from __future__ import annotations
@@ -32,6 +39,51 @@ from ._compiler import Program, Step, wrap_angle
 from ._errors import ExportParseError
 from ._profile import RobotProfile
 from ._protocol import PROTOCOL_VERSION, parse_step_body, step_body
+
+DEG_DECIMALS = 6
+"""Decimals of degrees in human-facing exports (5e-7 deg at most off the executed value)."""
+MM_DECIMALS = 6
+"""Decimals of millimetres in human-facing exports (5e-7 mm at most off)."""
+THETA_DECIMALS = 9
+"""Decimals of the calibration's theta* (deg per pinch) in bend-table headers."""
+# |A / theta* - pinches| allowed when reading a bend table: A and theta* are printed to
+# DEG_DECIMALS and THETA_DECIMALS, so the quotient is off a whole count by at most
+# (0.5e-6 + pinches * 0.5e-9) / theta*, < 1e-4 for any theta* >= 0.01 deg; a hand edit
+# of a printed digit of A moves it by far more
+_PINCH_COUNT_TOL = 1e-4
+
+
+def fixed(x: float, decimals: int) -> str:
+    """``x`` with at most ``decimals`` decimals, trailing zeros stripped, never ``-0``."""
+    text = f"{x:.{decimals}f}"
+    if "." in text:
+        text = text.rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
+
+
+def deg_text(angle_deg: float, *, wrap: bool = False) -> str:
+    """Degrees for a human file; ``wrap`` maps to (-180, 180] after rounding.
+
+    Rounding first keeps a grid angle of exactly 180 deg (computed as -179.99999999999997
+    after a float wrap) on the + side of the convention.
+    """
+    r = round(angle_deg, DEG_DECIMALS)
+    if wrap:
+        r = math.remainder(r, 360.0)
+        if r <= -180.0:
+            r += 360.0
+        r = round(r, DEG_DECIMALS)
+    return fixed(r, DEG_DECIMALS)
+
+
+def mm_text(length_mm: float) -> str:
+    """Millimetres for a human file (:data:`MM_DECIMALS` decimals, zeros stripped)."""
+    return fixed(length_mm, MM_DECIMALS)
+
+
+def _wrap_deg(angle_deg: float) -> float:
+    w = math.remainder(angle_deg, 360.0)
+    return 180.0 if w <= -180.0 else w
 
 
 @dataclass(frozen=True)
@@ -62,14 +114,16 @@ class BendTable:
             theta = float(self.meta["theta_per_pinch_deg"])
         except (KeyError, ValueError):
             raise ExportParseError("bend table: header lacks theta_per_pinch_deg") from None
+        if not math.isfinite(theta) or theta <= 0:
+            raise ExportParseError(f"bend table: theta_per_pinch_deg = {theta} must be > 0")
         rolls, total = [], 0.0
         for r in self.rotations_deg:
             total += r
-            rolls.append(math.degrees(wrap_angle(math.radians(total))))
+            rolls.append(_wrap_deg(total))
         counts = []
         for i, a in enumerate(self.bends_deg):
             c = round(a / theta)
-            if abs(a / theta - c) > 1e-6:
+            if abs(a / theta - c) > _PINCH_COUNT_TOL:
                 raise ExportParseError(f"bend table row {i + 1}: A = {a} deg is not a whole "
                                        f"number of pinches of {theta} deg")
             counts.append(c)
@@ -127,7 +181,8 @@ def write_csv(program: Program) -> str:
     for i, (roll, count, steps) in enumerate(zip(program.roll_executed_rad,
                                                  program.plan.commands.counts,
                                                  program.feed_steps, strict=True)):
-        w.writerow([i + 1, repr(math.degrees(wrap_angle(roll))), count, repr(steps / spm)])
+        w.writerow([i + 1, deg_text(math.degrees(wrap_angle(roll)), wrap=True), count,
+                    mm_text(steps / spm)])
     return buf.getvalue()
 
 
@@ -185,8 +240,8 @@ def _write_bend_table(program: Program, style: str) -> str:
         f"previous bend (+ = phi increasing); {h[3]}: bend angle = pinches x theta*",
         f"# plan_sha256={program.plan.sha256}",
         f"# profile={program.profile.name}",
-        f"# theta_per_pinch_deg={cal.theta_per_pinch_deg!r}",
-        f"# beta_deg={program.plan.pinch_level.beta_deg!r}",
+        f"# theta_per_pinch_deg={fixed(cal.theta_per_pinch_deg, THETA_DECIMALS)}",
+        f"# beta_deg={deg_text(program.plan.pinch_level.beta_deg)}",
     ]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -199,8 +254,8 @@ def _write_bend_table(program: Program, style: str) -> str:
                                                program.feed_steps, strict=True)):
         rotation = math.degrees(wrap_angle((pos - prev) * step))
         prev = pos
-        w.writerow([i + 1, repr(feed / spm), repr(rotation),
-                    repr(count * cal.theta_per_pinch_deg)])
+        w.writerow([i + 1, mm_text(feed / spm), deg_text(rotation, wrap=True),
+                    deg_text(count * cal.theta_per_pinch_deg)])
     return "\n".join(lines) + "\n" + buf.getvalue()
 
 
@@ -225,7 +280,7 @@ def write_firmware(program: Program) -> str:
         f"; plan_sha256={p.plan.sha256}",
         f"; profile={p.profile.name} profile_sha256={p.profile.sha256}",
         f"; segments={p.n_segments} steps={len(p.steps)} pinches={len(p.pinch_ids)} "
-        f"beta_deg={p.plan.pinch_level.beta_deg!r} duration_s={p.duration_s:.1f}",
+        f"beta_deg={deg_text(p.plan.pinch_level.beta_deg)} duration_s={p.duration_s:.1f}",
         "SET " + " ".join(f"{k}={v}" for k, v in p.settings.items()),
     ]
     lines += [f"{step_body(s)} ; {s.meaning}" for s in p.steps]

@@ -42,6 +42,17 @@ def _robot_values(cmds):
     return rolls, feeds
 
 
+# Human exports print degrees and mm to 6 decimals (robot._exports.DEG_DECIMALS,
+# MM_DECIMALS): a printed value is at most 5e-7 off the executed one, plus float round-off.
+PRINT_TOL = 0.5e-6 + 1e-9
+STEPS_PER_REV = round(360.0 / STEP_DEG)  # 9600 nozzle microsteps per turn
+
+
+def _grid_index(value_deg):
+    """Nozzle microstep of a printed roll (deg), modulo one turn."""
+    return round(value_deg / STEP_DEG) % STEPS_PER_REV
+
+
 @settings(max_examples=60, deadline=None)
 @given(commands())
 def test_csv_round_trip(build, cmds):
@@ -49,13 +60,44 @@ def test_csv_round_trip(build, cmds):
     table = FORMATS["csv"].read(export_program(prog, "csv"))
     rolls, feeds = _robot_values(cmds)
     assert table.counts == cmds.counts
-    # tolerance: grid ties may round the other way (half a step), else float round-off
-    assert _wrapped_deg_close(table.rolls_deg, rolls, STEP_DEG / 2 + 1e-9)
+    # tolerance: grid ties may round the other way (half a step), else the printed precision
+    assert _wrapped_deg_close(table.rolls_deg, rolls, STEP_DEG / 2 + PRINT_TOL)
     assert all(-180 < r <= 180 for r in table.rolls_deg)
+    # the grids (0.0375 deg, 1/320 mm) are exact in 6 decimals, so the feeds parse to the
+    # same doubles as the grid values computed here
     np.testing.assert_allclose(table.feeds_mm, feeds, rtol=0, atol=1e-12)
-    # exact against the program (repr round trip)
-    assert table.rolls_deg == tuple(math.degrees(plancore_wrap(r))
-                                    for r in prog.roll_executed_rad)
+    # exact against the motor units the robot executes: the nozzle microstep of every
+    # printed roll and the stage microsteps of every printed feed
+    assert [_grid_index(r) for r in table.rolls_deg] == [
+        p % STEPS_PER_REV for p in prog.nozzle_positions]
+    assert [round(f * SPM) for f in table.feeds_mm] == list(prog.feed_steps)
+    # and within the printed precision of the executed angle
+    assert _wrapped_deg_close(table.rolls_deg, [math.degrees(plancore_wrap(r))
+                                                for r in prog.roll_executed_rad], PRINT_TOL)
+
+
+def test_human_exports_have_no_float_noise(build):
+    """-12.45 deg and 14.526466789343822-style values print as short fixed decimals."""
+    cmds = plancore.CommandSequence((math.radians(-12.45), math.pi, math.radians(33.3)),
+                                    (1, 2, 0), (4.526466789343822, 2.0, 1.1))
+    prog = build.program(cmds)
+    text = export_program(prog, "csv")
+    # -12.45 deg = -332 microsteps of 0.0375 deg = -12.45 exactly; pi = 4800 steps = 180;
+    # 33.3 deg is 888 steps exactly; feeds on the 1/320 mm grid: 1448.47 -> 1448 steps
+    # = 4.525 mm, 2 mm, 1.1 mm -> 352 steps = 1.1 mm
+    assert text.splitlines()[1:] == ["1,-12.45,1,4.525", "2,180,2,2", "3,33.3,0,1.1"]
+    for style in ("lra", "ybc"):
+        rows = [ln for ln in export_program(prog, style).splitlines()
+                if ln and not ln.startswith("#")][1:]
+        theta = build.profile.calibration().theta_per_pinch_deg
+        # rotations since the previous bend: -12.45, 192.45 -> -167.55, 213.3 -> -146.7
+        assert [r.split(",")[:3] for r in rows] == [["1", "4.525", "-12.45"],
+                                                    ["2", "2", "-167.55"],
+                                                    ["3", "1.1", "-146.7"]]
+        for r, count in zip(rows, cmds.counts, strict=True):
+            a = r.split(",")[3]
+            assert len(a.partition(".")[2]) <= 6
+            assert abs(float(a) - count * theta) <= PRINT_TOL
 
 
 def plancore_wrap(angle):
@@ -72,9 +114,15 @@ def test_bend_table_round_trip_matches_csv(build, cmds, style):
     seg = bends.to_segments()
     assert seg.counts == cmds.counts
     assert seg.feeds_mm == csv_table.feeds_mm
+    # the rotations are printed to 6 decimals; on this grid (0.0375 deg) that is exact,
+    # so the cumulative sums only carry float round-off (n additions)
     assert _wrapped_deg_close(seg.rolls_deg, csv_table.rolls_deg, 1e-9)
+    assert [_grid_index(r) for r in seg.rolls_deg] == [
+        p % STEPS_PER_REV for p in prog.nozzle_positions]
     theta = build.profile.calibration().theta_per_pinch_deg
-    np.testing.assert_allclose(bends.bends_deg, np.asarray(cmds.counts) * theta, rtol=1e-15)
+    # A = pinches x theta*, printed to 6 decimals
+    np.testing.assert_allclose(bends.bends_deg, np.asarray(cmds.counts) * theta, rtol=0,
+                               atol=PRINT_TOL)
     assert all(-180 < r <= 180 for r in bends.rotations_deg)
 
 
