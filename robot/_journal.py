@@ -3,8 +3,10 @@
 JSON Lines. Line 1, the header, is written atomically (and fsynced) before the job
 starts on the robot: journal format and version, plan and profile SHA-256, the job id
 sent to the firmware, the firmware's boot id at that moment, the port and the step
-count. Then one ``{"acked": ORDINAL}`` line per step the firmware confirmed, and
-``{"done": true}`` when the job completed.
+count, and ``started_at`` (UTC, ISO 8601). Then one ``{"acked": ORDINAL}`` line per
+step the firmware confirmed, and ``{"done": true, "at": ISO}`` when the job completed.
+A completed journal makes the host refuse to send the same plan again without
+``--restart``: the wire it shaped is already bent.
 
 The firmware, not the journal, is the authority on the last executed step (the host
 asks it after every reconnect), so acked lines are flushed but not fsynced: a lost
@@ -17,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
@@ -37,11 +40,13 @@ class JournalState:
     header : dict, the first line (plan_sha256, profile_sha256, job, boot_id, port, n_steps)
     last_acked : int, highest confirmed step ordinal (-1 if none)
     done : bool, the job completed
+    finished_at : str or None, UTC ISO 8601 time of completion (None if unknown or not done)
     """
 
     header: dict[str, Any]
     last_acked: int
     done: bool
+    finished_at: str | None = None
 
     @property
     def plan_sha256(self) -> str:
@@ -54,6 +59,20 @@ class JournalState:
     @property
     def boot_id(self) -> str:
         return str(self.header["boot_id"])
+
+
+def _utc_now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def local_time_text(iso: str | None) -> str | None:
+    """``2024-05-01T12:03:00+00:00`` -> ``2024-05-01 14:03`` in local time; None if unparsable."""
+    if not iso:
+        return None
+    try:
+        return datetime.fromisoformat(iso).astimezone().strftime("%Y-%m-%d %H:%M")
+    except ValueError:
+        return None
 
 
 class Journal:
@@ -87,7 +106,7 @@ class Journal:
                 or not {"plan_sha256", "job", "boot_id", "n_steps"} <= set(header)):
             raise JournalError(f"journal {self.path}: not a version-{JOURNAL_VERSION} send "
                                "journal; move it away if it is not needed")
-        last, done = -1, False
+        last, done, finished_at = -1, False, None
         for i, line in enumerate(lines[1:], start=2):
             try:
                 entry = json.loads(line)
@@ -99,13 +118,15 @@ class Journal:
                 last = max(last, entry["acked"])
             elif isinstance(entry, dict) and entry.get("done") is True:
                 done = True
-        return JournalState(header=header, last_acked=last, done=done)
+                at = entry.get("at")
+                finished_at = at if isinstance(at, str) else None
+        return JournalState(header=header, last_acked=last, done=done, finished_at=finished_at)
 
     def start(self, **header: Any) -> None:
         """Begin a new journal (replacing any old one) with ``header`` fields."""
         self.close()
-        line = json.dumps({"format": JOURNAL_FORMAT, "version": JOURNAL_VERSION, **header},
-                          sort_keys=True)
+        line = json.dumps({"format": JOURNAL_FORMAT, "version": JOURNAL_VERSION,
+                           "started_at": _utc_now(), **header}, sort_keys=True)
         write_atomic(self.path, line + "\n")
 
     def _append(self, entry: dict[str, Any]) -> None:
@@ -119,8 +140,8 @@ class Journal:
         self._append({"acked": int(ordinal)})
 
     def finish(self) -> None:
-        """Record completion (fsynced) and close."""
-        self._append({"done": True})
+        """Record completion with the time (fsynced) and close."""
+        self._append({"done": True, "at": _utc_now()})
         if self._fh is not None:
             os.fsync(self._fh.fileno())
         self.close()

@@ -42,6 +42,10 @@ from ._protocol import (
 
 DEFAULT_BAUD = 115200
 
+RESTART_HINT = ("restart the board (power cycle or reset; for the virtual robot, stop and "
+                "rerun plan-tip firmware-sim) once the wire is safe")
+"""How to leave the halted state, said in every emergency-stop message."""
+
 
 class Port(Protocol):
     """The part of a pyserial port the link uses."""
@@ -60,6 +64,53 @@ class Port(Protocol):
 
 class ConnectionLostError(LinkError):
     """The port failed or the firmware stopped answering; reconnect and ask."""
+
+
+class PortOpenError(LinkError):
+    """The port cannot be opened at all (no such device, connection refused, ...).
+
+    Attributes
+    ----------
+    url : the pyserial URL
+    reason : the operating system's reason, short and lower case (``connection refused``)
+    hint : what to check, ending the message
+    """
+
+    def __init__(self, url: str, reason: str, hint: str) -> None:
+        super().__init__(f"cannot open port {url!r} ({reason}); {hint}")
+        self.url, self.reason, self.hint = url, reason, hint
+
+
+def _open_reason(exc: BaseException) -> str:
+    """The short reason of a failed open, from the OS error pyserial wraps (innermost first)."""
+    chain: list[BaseException] = []
+    seen: BaseException | None = exc
+    while seen is not None and len(chain) < 8:
+        chain.append(seen)
+        seen = seen.__context__
+    for e in reversed(chain):
+        text = None
+        if isinstance(e, OSError) and e.strerror:
+            text = e.strerror
+        elif type(e).__name__ == "error" and len(e.args) == 2 and isinstance(e.args[1], str):
+            text = e.args[1]  # termios.error(errno, text)
+        elif isinstance(e, TypeError):  # pyserial's parse of a URL without a port number
+            text = "the URL lacks HOST:PORT"
+        if text:
+            return text[:1].lower() + text[1:]
+    text = str(exc)
+    head, sep, tail = text.partition(": ")
+    return (tail if sep and head.lower().startswith("could not") else text) or type(exc).__name__
+
+
+def _open_hint(url: str, reason: str) -> str:
+    if url.startswith(("socket://", "rfc2217://")):
+        return "is the robot (or plan-tip firmware-sim) running and the URL right?"
+    if "permission" in reason:
+        return ("may this user open serial ports (on Linux: the dialout group, then log in "
+                "again)?")
+    return ("is the robot plugged in, the device name right (e.g. /dev/ttyACM0, COM3) and no "
+            "other program using it?")
 
 
 @dataclass(frozen=True)
@@ -111,8 +162,8 @@ def open_port(url: str, baudrate: int = DEFAULT_BAUD, read_timeout_s: float = 0.
 
     Raises
     ------
-    LinkError
-        If the port cannot be opened, with the URL and the reason.
+    PortOpenError
+        If the port cannot be opened: the URL, the OS's reason and what to check.
     """
     try:
         port = serial.serial_for_url(url, baudrate=baudrate, timeout=read_timeout_s,
@@ -123,8 +174,8 @@ def open_port(url: str, baudrate: int = DEFAULT_BAUD, read_timeout_s: float = 0.
         port.rtscts = False
         port.open()
     except (serial.SerialException, ValueError, OSError) as exc:
-        raise LinkError(f"cannot open port {url!r}: {exc}; check the URL (e.g. /dev/ttyACM0,"
-                        " socket://127.0.0.1:5555) and that no other program uses it") from None
+        reason = _open_reason(exc)
+        raise PortOpenError(url, reason, _open_hint(url, reason)) from None
     clear_hupcl(port)
     return port
 
@@ -229,8 +280,7 @@ class Link:
             code = reply.words[0] if reply.words else ""
             text = " ".join(reply.words[1:])
             if code == "estop":
-                raise EmergencyStopError("the robot reports an emergency stop; restart "
-                                         "the board once the wire is safe")
+                raise EmergencyStopError(f"the robot reports an emergency stop; {RESTART_HINT}")
             raise FirmwareError(f"the robot halted: {code} {text}".rstrip(), code)
         return reply
 
@@ -303,8 +353,7 @@ class Link:
                 code = reply.words[0] if reply.words else "?"
                 text = " ".join(reply.words[1:])
                 if code == "estop":
-                    raise EmergencyStopError("the robot is in emergency stop; restart the "
-                                             "board once the wire is safe")
+                    raise EmergencyStopError(f"the robot is in emergency stop; {RESTART_HINT}")
                 if code == "nosession":
                     # the firmware forgot our session: it restarted; reconnect and compare
                     raise ConnectionLostError("the firmware has no session (did it restart?)")

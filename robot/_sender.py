@@ -14,6 +14,11 @@ The rules (``docs/protocol.md``, "Jobs and resume"):
    :class:`FirmwareRebootedError` and asks the user, never guessing.
 6. Before the first pinch of a run the user confirms (``confirm`` callback).
 7. Ctrl-C sends the emergency stop line before propagating.
+8. A plan whose journal records a completed job is refused without ``restart``: the
+   wire it shaped is already bent.
+9. If the port cannot be opened when the call starts, it fails at once (no retries:
+   a refused connection or a missing device does not heal in seconds) and says whether
+   anything was sent; retries are for reconnecting during a job.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -28,6 +34,7 @@ import numpy as np
 from ._clock import Clock, SystemClock
 from ._compiler import Program, Step
 from ._errors import (
+    EmergencyStopError,
     FirmwareError,
     FirmwareRebootedError,
     JournalError,
@@ -35,8 +42,17 @@ from ._errors import (
     ProtocolError,
     SendCancelledError,
 )
-from ._journal import Journal
-from ._link import ConnectionLostError, Hello, Link, LinkStats, LinkTimeouts, Port
+from ._journal import Journal, JournalState, local_time_text
+from ._link import (
+    RESTART_HINT,
+    ConnectionLostError,
+    Hello,
+    Link,
+    LinkStats,
+    LinkTimeouts,
+    Port,
+    PortOpenError,
+)
 from ._protocol import step_body
 
 
@@ -75,19 +91,24 @@ def describe_step(program: Program, ordinal: int) -> str:
     return f"step {ordinal} ({s.id}: {s.meaning})"
 
 
+class _NoAnswerError(LinkError):
+    """Every connection attempt failed (the caller adds what became of the job)."""
+
+
 class _Session:
     """Connects, reconnects and checks that the firmware is the one the job started on."""
 
     def __init__(self, open_port: Callable[[], Port], port_name: str, clock: Clock,
-                 timeouts: LinkTimeouts, rng: np.random.Generator, report_stats: LinkStats,
-                 journal_path: os.PathLike | str) -> None:
+                 timeouts: LinkTimeouts, rng: np.random.Generator,
+                 report_stats: LinkStats) -> None:
         self.open_port, self.port_name = open_port, port_name
         self.clock, self.t, self.rng = clock, timeouts, rng
         self.stats = report_stats
-        self.journal_path = journal_path
         self.link: Link | None = None
 
-    def connect(self) -> tuple[Link, Hello]:
+    def connect(self, first: bool = False) -> tuple[Link, Hello]:
+        """Open the port and say HELLO, retrying; ``first``: a port that cannot be opened
+        fails at once (:class:`PortOpenError`)."""
         last_exc: Exception | None = None
         for attempt in range(self.t.reconnect_attempts):
             if attempt:
@@ -96,7 +117,9 @@ class _Session:
             try:
                 port = self.open_port()
             except LinkError as exc:
-                last_exc = exc
+                if first and isinstance(exc, PortOpenError):
+                    raise
+                last_exc = exc  # mid-job the port may come back (a USB re-enumeration)
                 continue
             link = Link(port, self.clock, self.t)
             self.link = link
@@ -107,15 +130,35 @@ class _Session:
                 # HELLO reply is what the job layer compares
                 last_exc = exc
         self.drop()
-        raise LinkError(f"no answer from the robot at {self.port_name} after "
-                        f"{self.t.reconnect_attempts} attempts ({last_exc}); the job is "
-                        f"saved in {self.journal_path}: run the same command again to resume")
+        raise _NoAnswerError(f"no answer from the robot at {self.port_name} after "
+                             f"{self.t.reconnect_attempts} attempts ({last_exc})")
 
     def drop(self) -> None:
         if self.link is not None:
             self.stats.merge(self.link.stats)
             self.link.close()
             self.link = None
+
+
+def _saved(journal: os.PathLike | str, program: Program, last: int) -> str:
+    return (f"the job is saved in {journal} ({last + 1} of {len(program.steps)} steps "
+            "confirmed): run the same command again to resume")
+
+
+NOTHING_SENT = "nothing was sent, so there is nothing to resume"
+
+
+def _refuse_completed(state: JournalState, journal: Journal) -> None:
+    when = local_time_text(state.finished_at)
+    if when is None:  # a journal from before completion times were recorded
+        try:
+            when = local_time_text(datetime.fromtimestamp(
+                journal.path.stat().st_mtime, UTC).isoformat())
+        except OSError:
+            when = None
+    raise JournalError(f"this plan was already executed to the end on {when or 'an unknown date'}"
+                       f" (job {state.job}); load a new wire and pass --restart to shape it "
+                       f"again (journal {journal.path})")
 
 
 def _reboot_error(program: Program, journal: os.PathLike | str, old: str, new: str,
@@ -149,7 +192,8 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
         call; False stops with :class:`SendCancelledError`. None = no confirmation.
     progress : called with each confirmed step ordinal
     log : one-line notices (reconnects, e-stop)
-    restart : ignore an unfinished journal and start a new job (a new wire is loaded)
+    restart : ignore the journal (an unfinished or a completed job of this plan) and start
+        a new job: a new wire is loaded
     rng : source of the session and job ids (default: fresh OS entropy)
 
     Returns
@@ -158,8 +202,13 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
 
     Raises
     ------
-    FirmwareRebootedError, LinkError, FirmwareError, EmergencyStopError, JournalError,
-    SendCancelledError
+    PortOpenError
+        The port cannot be opened when the call starts (no retry); the message says
+        whether a job is saved or nothing was sent.
+    JournalError
+        The journal holds another plan's unfinished job, or this plan's completed job
+        (without ``restart``); nothing is sent.
+    FirmwareRebootedError, LinkError, FirmwareError, EmergencyStopError, SendCancelledError
     """
     clock = clock or SystemClock()
     t = timeouts or LinkTimeouts()
@@ -168,16 +217,38 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
     journal = Journal(journal_path)
     state = journal.load()
     n = len(program.steps)
-    if (state is not None and not state.done and not restart
-            and state.plan_sha256 != program.plan.sha256):
+    same_plan = state is not None and state.plan_sha256 == program.plan.sha256
+    if state is not None and not state.done and not restart and not same_plan:
         raise JournalError(f"journal {journal.path} holds an unfinished job of another plan "
                            f"(sha256 {state.plan_sha256[:12]}...); finish that plan or pass "
                            "--restart")
+    if state is not None and state.done and same_plan and not restart:
+        _refuse_completed(state, journal)
     resume = state is not None and not state.done and not restart
+    # what became of the job if the robot cannot be reached: updated as the job advances
+    last_acked = state.last_acked if resume and state is not None else -1
+    job_started = resume
     stats = LinkStats()
-    session = _Session(open_port, port_name, clock, t, rng, stats, journal.path)
-    link, hello = session.connect()
+    session = _Session(open_port, port_name, clock, t, rng, stats)
+
+    def fate() -> str:
+        return _saved(journal.path, program, last_acked) if job_started else NOTHING_SENT
+
     try:
+        link, hello = session.connect(first=True)
+    except BaseException as exc:  # nothing changed on the robot: say what became of the job
+        session.drop()
+        if isinstance(exc, PortOpenError):
+            raise PortOpenError(exc.url, exc.reason, f"{exc.hint} {fate()}") from None
+        if isinstance(exc, _NoAnswerError):
+            raise LinkError(f"{exc}; {fate()}") from None
+        raise
+    try:
+        if hello.state == "halted":
+            where = (f"the job stopped after {describe_step(program, last_acked)}"
+                     if job_started else "nothing was sent")
+            raise EmergencyStopError(f"the robot is halted (emergency stop or a mechanical "
+                                     f"fault); {where}; {RESTART_HINT}")
         if resume and state is not None:
             if hello.boot_id != state.boot_id:
                 raise _reboot_error(program, journal.path, state.boot_id, hello.boot_id,
@@ -202,18 +273,27 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
             journal.start(plan_sha256=program.plan.sha256,
                           profile_sha256=program.profile.sha256, job=job,
                           boot_id=hello.boot_id, port=port_name, n_steps=n)
+            job_started = True
             link.transact([f"JOB {job} {program.plan.sha256[:12]} {n}"])
             next_ord = 0
         report = SendReport(job=job, boot_id=hello.boot_id, first_ordinal=next_ord,
                             resumed=resume, stats=stats)
-        _stream(program, session, link, hello, report, journal, confirm, progress, say)
+
+        def tracked(ordinal: int) -> None:
+            nonlocal last_acked
+            last_acked = max(last_acked, ordinal)
+            if progress is not None:
+                progress(ordinal)
+
+        _stream(program, session, link, hello, report, journal, confirm, tracked, say)
         journal.finish()
         report.completed = True
         return report
+    except _NoAnswerError as exc:  # reconnecting during the job failed
+        raise LinkError(f"{exc}; {fate()}") from None
     except ConnectionLostError as exc:
         # lost outside the streaming loop (during JOB or SET): the job stays resumable
-        raise LinkError(f"lost the robot at {port_name} ({exc}); the job is saved in "
-                        f"{journal.path}: run the same command again to resume") from None
+        raise LinkError(f"lost the robot at {port_name} ({exc}); {fate()}") from None
     except KeyboardInterrupt:
         if session.link is not None:
             session.link.send_estop()

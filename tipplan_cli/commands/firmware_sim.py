@@ -107,6 +107,24 @@ def record_of(hw: VirtualBenchHardware, fw: VirtualFirmware, counts: dict[str, i
     }
 
 
+class _HaltNotice:
+    """The serve loop's ``until``: says once on stderr when the virtual robot halts (it
+    then refuses every job until restarted, like a real board); with ``once``, stops
+    the loop after a completed job."""
+
+    def __init__(self, fw: VirtualFirmware, once: bool) -> None:
+        self.fw, self.once, self.told = fw, once, False
+
+    def __call__(self) -> bool:
+        state = self.fw.state
+        if state == "halted" and not self.told:
+            self.told = True
+            print(f"virtual robot halted ({self.fw.halted}): it refuses every job until "
+                  "restarted; stop it (Ctrl-C) and run plan-tip firmware-sim again",
+                  file=sys.stderr, flush=True)
+        return self.once and state == "done"
+
+
 def run(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     noise = parse_noise(args.noise)
@@ -120,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     hw = VirtualBenchHardware(profile, noise, np.random.default_rng(seeds[0]), theta)
     fw = VirtualFirmware(hw, rng=np.random.default_rng(seeds[1]),
                          settings=FirmwareSettings(time_scale=args.time_scale))
-    until = (lambda: fw.state == "done") if args.once else None
+    until = _HaltNotice(fw, once=args.once)
     injector = FaultInjector(faults, np.random.default_rng(seeds[2]), fw)
     try:
         if args.pty:

@@ -20,7 +20,7 @@ from robot import (
     read_plan,
     send_program,
 )
-from robot._link import DEFAULT_BAUD
+from robot._link import DEFAULT_BAUD, RESTART_HINT, PortOpenError
 
 NAME = "send"
 HELP = "stream a plan to the shaping robot (resumes after a crash; --dry-run to check only)"
@@ -45,7 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--yes", action="store_true",
                    help="do not ask before the first bend (for scripts)")
     p.add_argument("--restart", action="store_true",
-                   help="ignore an unfinished job in the journal: a new wire is loaded")
+                   help="a new wire is loaded: start a new job even if the journal holds an "
+                        "unfinished or a completed job of this plan")
     p.add_argument("--estop", action="store_true",
                    help="only send the emergency stop line to --port and exit")
 
@@ -76,11 +77,16 @@ def _ask(step: Step, resumed: bool) -> bool:
 
 
 def _estop(url: str, baud: int) -> int:
-    port = open_port(url, baud)
+    try:
+        port = open_port(url, baud)
+    except PortOpenError as exc:
+        raise PortOpenError(exc.url, exc.reason, f"{exc.hint} the emergency stop was NOT "
+                            "sent: use the robot's stop button or power switch") from None
     link = Link(port)
     link.send_estop()
     link.close()
-    print(f"emergency stop sent to {url}; restart the board once the wire is safe")
+    print(f"emergency stop sent to {url}; the robot refuses every job until you "
+          f"{RESTART_HINT}")
     return 0
 
 
@@ -113,23 +119,30 @@ def run(args: argparse.Namespace) -> int:
     done_before = 0
     if state is not None and not state.done and not args.restart:
         done_before = sum(1 for e in ends if e <= state.last_acked)
-    bar = tqdm(total=program.n_segments, initial=done_before, unit="segment",
-               desc="shaping", file=sys.stderr, leave=True)
+    bar: tqdm | None = None  # made once the robot answered: no bar for a job never begun
 
     def progress(ordinal: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=program.n_segments, initial=done_before, unit="segment",
+                       desc="shaping", file=sys.stderr, leave=True)
         done = sum(1 for e in ends if e <= ordinal)
         if done != bar.n:  # one update per finished segment
             bar.update(done - bar.n)
 
     def log(msg: str) -> None:
-        bar.write(f"plan-tip send: {msg}", file=sys.stderr)
+        if bar is None:
+            print(f"plan-tip send: {msg}", file=sys.stderr)
+        else:
+            bar.write(f"plan-tip send: {msg}", file=sys.stderr)
 
     try:
         report = send_program(program, lambda: open_port(args.port, args.baud), journal,
                               port_name=args.port, confirm=None if args.yes else _ask,
                               progress=progress, log=log, restart=args.restart)
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
     print(f"done: job {report.job}, {len(program.steps)} steps, "
           f"{len(program.pinch_ids)} pinches, {report.reconnects} reconnect(s)"
           + (f", resumed at step {report.first_ordinal}" if report.resumed else ""))
