@@ -1,0 +1,32 @@
+"""The arrows run one way: plancore imports neither anatomy, robot nor the CLI, and no
+core package pulls in matplotlib at import time."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+CORE = {
+    "plancore": ("plancore", "plancore.planner", "plancore.calibration",
+                 "plancore.paper_validation", "plancore.execution"),
+    "anatomy": ("anatomy",),
+    "robot": ("robot",),
+}
+FORBIDDEN = {
+    "plancore": {"anatomy", "robot", "tipplan_cli", "matplotlib"},
+    "anatomy": {"robot", "tipplan_cli", "matplotlib"},
+    "robot": {"anatomy", "tipplan_cli", "matplotlib"},
+}
+
+
+@pytest.mark.parametrize("package", sorted(CORE))
+def test_package_imports_only_downstream(package):
+    code = ("import json, sys\n" + "".join(f"import {m}\n" for m in CORE[package])
+            + "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    loaded = set(json.loads(out))
+    assert not loaded & FORBIDDEN[package], f"{package} imports {loaded & FORBIDDEN[package]}"
