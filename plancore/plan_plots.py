@@ -10,27 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ._figures import new_figure, save_png
+
 _VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: str | Path) -> Path:
-    import io
-
-    from .fileio import write_atomic
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=130, bbox_inches="tight")
-    _pyplot().close(fig)
-    return write_atomic(path, buf.getvalue())
 
 
 def plot_vessel_placement(
@@ -52,8 +34,8 @@ def plot_vessel_placement(
     tip_points : (n+1, 3) float, mm, the planned tip in patient coordinates
     network_lines : list of (q, 3) float, mm, optional other centerlines for context
     """
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
+    fig = new_figure((15, 5.2))
+    axes = fig.subplots(1, 3)
     for ax, (_, _, i, j) in zip(axes, _VIEWS, strict=True):
         for line in network_lines or []:
             ax.plot(line[:, i], line[:, j], color="0.8", lw=1, zorder=1)
@@ -70,7 +52,7 @@ def plot_vessel_placement(
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(title or "Vessel path, target window and planned tip (patient coordinates)")
-    return _save(fig, out_png)
+    return save_png(fig, out_png)
 
 
 def plot_target_vs_plan(
@@ -88,8 +70,8 @@ def plot_target_vs_plan(
     target_points, predicted_points : (n+1, 3) float, mm, one common frame, base first
     per_point_errors : (n,) float, mm, joints base to tip (base left out)
     """
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
+    fig = new_figure((15, 5.2))
+    axes = fig.subplots(1, 3)
     err = np.asarray(per_point_errors, dtype=float)
     vmax = max(float(err.max()), 1e-6)
     for ax, (a, b, i, j) in zip(axes, _VIEWS, strict=True):
@@ -110,7 +92,7 @@ def plot_target_vs_plan(
     fig.colorbar(sc, ax=axes, shrink=0.8, label="per-point error [mm]")
     axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(title or "Target vs planned tip (base frame; red: per-point error)")
-    return _save(fig, out_png)
+    return save_png(fig, out_png)
 
 
 def plot_error_along_wire(
@@ -129,10 +111,10 @@ def plot_error_along_wire(
     joint_arc_lengths_mm : (n,) float, mm, arc length of each joint from the base
     shapeable_length_mm : float, mm
     """
-    plt = _pyplot()
     err = np.asarray(per_point_errors, dtype=float)
     s = np.asarray(joint_arc_lengths_mm, dtype=float)
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    fig = new_figure((7.5, 4.2))
+    ax = fig.subplots()
     n = err.size
     labels = [str(k) for k in range(n, 0, -1)]  # joint p_n ... p_1
     ax.bar(s, err, width=0.6 * (s[1] - s[0] if n > 1 else 1.0), color="tab:blue")
@@ -149,4 +131,4 @@ def plot_error_along_wire(
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(alpha=0.3, axis="y")
     ax.set_title(title or "Segment-wise error along the wire")
-    return _save(fig, out_png)
+    return save_png(fig, out_png)

@@ -16,31 +16,16 @@ atomically and returns its path.
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .fileio import write_atomic
+from ._figures import new_figure, save_png
 from .paper_validation import ErrorTable, SimulatedTable
 
-_DPI = 130
-
-
-def _figure(figsize: tuple[float, float]) -> Any:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig: Any, path: str | Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI, bbox_inches="tight")
-    return write_atomic(path, buf.getvalue())
+_figure = new_figure
+_save = save_png
 
 
 def _panels(fig: Any, count: int) -> list[Any]:
