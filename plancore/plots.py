@@ -24,9 +24,6 @@ import numpy as np
 from ._figures import new_figure, save_png
 from .paper_validation import ErrorTable, SimulatedTable
 
-_figure = new_figure
-_save = save_png
-
 
 def _panels(fig: Any, count: int) -> list[Any]:
     rows = 1 if count <= 2 else 2
@@ -64,7 +61,7 @@ def plot_centerlines(table: SimulatedTable, out_png: str | Path, *, n_show: int 
     bends exactly the true mean theta (the calibration bias alone); red: realised
     wires; thin red connectors: the first wire's joint errors.
     """
-    fig = _figure((11, 9.5))
+    fig = new_figure((11, 9.5))
     shapes = table.shapes
     axes = _panels(fig, len(shapes))
     for ax, shape, letter in zip(axes, shapes, "abcdefgh", strict=False):
@@ -91,7 +88,7 @@ def plot_centerlines(table: SimulatedTable, out_png: str | Path, *, n_show: int 
     axes[0].legend(loc="lower left", fontsize=8)
     fig.suptitle(title or "Predicted (model) vs realised centerlines, camera plane\n"
                  + _theta_note(table), fontsize=10)
-    return _save(fig, out_png)
+    return save_png(fig, out_png)
 
 
 def plot_segment_errors(table: SimulatedTable, out_png: str | Path, *,
@@ -111,7 +108,7 @@ def plot_segment_errors(table: SimulatedTable, out_png: str | Path, *,
     Bottom axis: arc length from the base in mm (joint k = n at the left, tip k = 1 at
     the right); top axis: the same in % of the shapeable length.
     """
-    fig = _figure((11, 8.5))
+    fig = new_figure((11, 8.5))
     shapes = table.shapes
     axes = _panels(fig, len(shapes))
     top = max(float(np.quantile(st.joint_errors, 0.95, axis=0).max())
@@ -149,4 +146,4 @@ def plot_segment_errors(table: SimulatedTable, out_png: str | Path, *,
     axes[0].legend(loc="upper left", fontsize=7.5)
     fig.suptitle(title or f"Segment-wise errors, {table.n_wires} simulated wires per shape\n"
                  + _theta_note(table), fontsize=10)
-    return _save(fig, out_png)
+    return save_png(fig, out_png)

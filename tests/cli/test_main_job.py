@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import threading
 
 import numpy as np
 import pytest
@@ -115,22 +114,11 @@ def test_anatomy_user_errors_exit_2_with_one_line(tmp_path, capsys, argv, needle
     assert not out.exists()
 
 
-def test_plan_and_send_to_the_virtual_robot(tmp_path, capsys):
-    profile = robot.load_profile()
-    hw = robot.VirtualBenchHardware(profile)
-    fw = robot.VirtualFirmware(hw, rng=np.random.default_rng(1))
-    stop, ready = threading.Event(), []
-    t = threading.Thread(target=robot.serve_tcp, args=(fw, "127.0.0.1", 0),
-                         kwargs={"stop": stop, "on_ready": ready.append}, daemon=True)
-    t.start()
-    while not ready:
-        stop.wait(0.01)
-    try:
-        assert main(["--path", "ica_pcom", "--out", str(tmp_path), "--no-report",
-                     "--send", ready[0], "--yes"]) == 0
-    finally:
-        stop.set()
-        t.join(5)
+def test_plan_and_send_to_the_virtual_robot(tmp_path, serve_robot):
+    hw = robot.VirtualBenchHardware(robot.load_profile())
+    url = serve_robot(robot.VirtualFirmware(hw, rng=np.random.default_rng(1)))
+    assert main(["--path", "ica_pcom", "--out", str(tmp_path), "--no-report",
+                 "--send", url, "--yes"]) == 0
     doc = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
     # the virtual robot shaped exactly the planned wire, every pinch once
     np.testing.assert_allclose(hw.wire.shape(), doc["predicted_points_mm"], atol=1e-9)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import plancore
-from robot import FORMATS, VirtualBenchHardware, VirtualFirmware, serve_tcp
+from robot import FORMATS, VirtualBenchHardware, VirtualFirmware
 from tipplan_cli.main import main
 
 
@@ -25,18 +25,10 @@ def plan_file(build, tmp_path):
 
 
 @pytest.fixture
-def tcp_robot(profile):
+def tcp_robot(profile, serve_robot):
     hw = VirtualBenchHardware(profile)
     fw = VirtualFirmware(hw, rng=np.random.default_rng(9))
-    stop, ready = threading.Event(), []
-    t = threading.Thread(target=serve_tcp, args=(fw, "127.0.0.1", 0),
-                         kwargs={"stop": stop, "on_ready": ready.append}, daemon=True)
-    t.start()
-    while not ready:
-        stop.wait(0.01)
-    yield ready[0], fw, hw
-    stop.set()
-    t.join(5)
+    return serve_robot(fw), fw, hw
 
 
 class _Tty(io.StringIO):

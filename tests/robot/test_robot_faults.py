@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import threading
 from collections import Counter
@@ -189,36 +188,13 @@ def test_loop_url_is_detected_as_an_echo(build, tmp_path):
                      timeouts=LinkTimeouts(ack_s=0.05, read_s=0.005, reconnect_attempts=1))
 
 
-def test_silent_robot_gives_a_resumable_link_error(build, tmp_path):
-    import socket
-
+def test_silent_robot_gives_a_resumable_link_error(build, tmp_path, silent_robot_url):
     prog = build.program(plancore.paper_shape("C"))
-    srv = socket.create_server(("127.0.0.1", 0))
-    port = srv.getsockname()[1]
-    conns = []
-    stop = threading.Event()
-
-    def accept():
-        srv.settimeout(0.05)
-        while not stop.is_set():
-            with contextlib.suppress(TimeoutError):
-                conns.append(srv.accept()[0])  # accepts, never answers
-
-    t = threading.Thread(target=accept, daemon=True)
-    t.start()
-    try:
-        with pytest.raises(LinkError, match="no answer from the robot.*resume"):
-            send_program(prog, lambda: open_port(f"socket://127.0.0.1:{port}",
-                                                 read_timeout_s=0.005),
-                         tmp_path / "p.journal",
-                         timeouts=LinkTimeouts(ack_s=0.03, read_s=0.005, max_retries=2,
-                                               reconnect_attempts=2, reconnect_delay_s=0.01))
-    finally:
-        stop.set()
-        t.join(5)
-        srv.close()
-        for c in conns:
-            c.close()
+    with pytest.raises(LinkError, match="no answer from the robot.*resume"):
+        send_program(prog, lambda: open_port(silent_robot_url, read_timeout_s=0.005),
+                     tmp_path / "p.journal",
+                     timeouts=LinkTimeouts(ack_s=0.03, read_s=0.005, max_retries=2,
+                                           reconnect_attempts=2, reconnect_delay_s=0.01))
 
 
 def test_faults_spec_parsing():

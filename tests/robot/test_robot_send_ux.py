@@ -8,7 +8,6 @@ robot as well as a board.
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import os
@@ -37,7 +36,6 @@ from robot import (
     VirtualFirmware,
     open_port,
     send_program,
-    serve_tcp,
 )
 from robot._link import PortOpenError
 from tipplan_cli.commands.firmware_sim import _HaltNotice
@@ -52,18 +50,10 @@ def plan_file(build, tmp_path):
 
 
 @pytest.fixture
-def tcp_robot(profile):
+def tcp_robot(profile, serve_robot):
     hw = VirtualBenchHardware(profile)
     fw = VirtualFirmware(hw, rng=np.random.default_rng(11))
-    stop, ready = threading.Event(), []
-    t = threading.Thread(target=serve_tcp, args=(fw, "127.0.0.1", 0),
-                         kwargs={"stop": stop, "on_ready": ready.append}, daemon=True)
-    t.start()
-    while not ready:
-        stop.wait(0.01)
-    yield ready[0], fw, hw
-    stop.set()
-    t.join(5)
+    return serve_robot(fw), fw, hw
 
 
 @pytest.fixture
@@ -171,32 +161,13 @@ def test_open_port_reason_is_short(url, reason):
     assert "errno" not in msg.lower() and msg.lower().count("open port") == 1
 
 
-def test_silent_robot_says_nothing_was_sent(build, tmp_path):
+def test_silent_robot_says_nothing_was_sent(build, tmp_path, silent_robot_url):
     prog = build.program(plancore.paper_shape("C"))
-    srv = socket.create_server(("127.0.0.1", 0))  # accepts, never answers
-    srv.settimeout(0.05)
-    url = f"socket://127.0.0.1:{srv.getsockname()[1]}"
-    conns, stop = [], threading.Event()
-
-    def accept():
-        while not stop.is_set():
-            with contextlib.suppress(TimeoutError):
-                conns.append(srv.accept()[0])
-
-    t = threading.Thread(target=accept, daemon=True)
-    t.start()
-    try:
-        with pytest.raises(LinkError, match="no answer from the robot") as info:
-            send_program(prog, lambda: open_port(url, read_timeout_s=0.005),
-                         tmp_path / "p.journal",
-                         timeouts=LinkTimeouts(ack_s=0.03, read_s=0.005, max_retries=1,
-                                               reconnect_attempts=2, reconnect_delay_s=0.01))
-    finally:
-        stop.set()
-        t.join(5)
-        srv.close()
-        for c in conns:
-            c.close()
+    with pytest.raises(LinkError, match="no answer from the robot") as info:
+        send_program(prog, lambda: open_port(silent_robot_url, read_timeout_s=0.005),
+                     tmp_path / "p.journal",
+                     timeouts=LinkTimeouts(ack_s=0.03, read_s=0.005, max_retries=1,
+                                           reconnect_attempts=2, reconnect_delay_s=0.01))
     assert "nothing was sent" in str(info.value)
     assert "the job is saved" not in str(info.value)
     assert not (tmp_path / "p.journal").exists()
