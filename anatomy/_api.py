@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,7 @@ from .target import (
     TipWindow,
     base_frame,
     shaft_direction,
+    smooth_path,
     tip_window,
     to_base,
 )
@@ -119,6 +120,15 @@ def _inlet_near(point: np.ndarray, vessel: VesselMesh) -> int | None:
     return best
 
 
+def _arc_length_at(points: np.ndarray, s: np.ndarray, point: np.ndarray) -> float:
+    """Arc length (mm) of the foot of ``point`` on the polyline (points (m, 3), s (m,))."""
+    a, ab = points[:-1], np.diff(points, axis=0)
+    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(
+        np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+    k = int(np.argmin(np.linalg.norm(a + t[:, None] * ab - point, axis=1)))
+    return float(s[k] + t[k] * (s[k + 1] - s[k]))
+
+
 def _progress(enabled: bool):
     from tqdm import tqdm  # noqa: PLC0415
 
@@ -181,7 +191,8 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
                 raise CenterlineError(f"{mesh_path}: the mesh has {len(vessel.ports)} open end(s); "
                                       "give landmarks at the vessel ends (--landmarks) so the "
                                       "centerlines have end points")
-            seeds = list(marks.points.values())
+            # the path's start first: the minimal paths grow from the first seed
+            seeds = [pa] + [q for q in marks.points.values() if not np.allclose(q, pa)]
         if centerlines is not None:
             network = read_centerlines(centerlines, units=units, ports=vessel.ports, inlet=inlet)
         else:
@@ -194,8 +205,10 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
                        "the largest is used)")
         named = resolve_named_path(network, path, marks, vessel.ports, mesh_name=mesh_name,
                                    dropped_note=dropped)
+        raw_path = named.path
+        named = replace(named, path=smooth_path(raw_path))
         win = tip_window(named.path, tip_length_mm=tip_length_mm, window_end_mm=window_end_mm,
-                         into_branch_mm=into_branch_mm)
+                         into_branch_mm=into_branch_mm, network=network)
         bar.update(1)
         pts, s = named.path.points, named.path.s
         keep_mask = (s > win.s_start) & (s < win.s_end)
@@ -203,7 +216,9 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
             [np.interp(win.s_start, s, pts[:, k]) for k in range(3)], pts[keep_mask],
             [np.interp(win.s_end, s, pts[:, k]) for k in range(3)]])
         patient, _ = resample(window_pts, spacing_mm)
-        shaft = shaft_direction(pts, s, win.s_start)
+        # the shaft from the unsmoothed centerline: smoothing biases a 3 mm chord on a bend
+        shaft = shaft_direction(raw_path.points, raw_path.s,
+                                _arc_length_at(raw_path.points, raw_path.s, patient[0]))
         T = base_frame(patient[0], shaft, patient[-1])
         base = to_base(T, patient)
         base[0] = 0.0

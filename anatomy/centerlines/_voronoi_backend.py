@@ -46,6 +46,36 @@ def central_node(graph: VoronoiGraph, point: np.ndarray, tree: cKDTree, k: int =
     return int(idx[int(np.argmax(score))])
 
 
+def _prune_seed_stubs(paths: list[np.ndarray], seed_nodes: set[int], graph: VoronoiGraph
+                      ) -> tuple[list[np.ndarray], set[int]]:
+    """Drop the short spurs that seeds placed along a vessel (not at its end) grow.
+
+    A landmark in the middle of a vessel (the PComm's on a closed surface) is a seed like
+    the ones at the vessel ends, and its minimal path leaves the centerline for a stub
+    shorter than the lumen's radius that would count as a bifurcation. A seed path whose
+    part off every other path is shorter than the radius where it leaves them is cut
+    there; the landmark then names the nearest centerline point, as on an open mesh.
+
+    Returns the paths and the seed nodes that were cut off.
+    """
+    out = list(paths)
+    passing: set[int] = set()
+    for i, p in enumerate(out):
+        if len(p) < 2 or int(p[-1]) not in seed_nodes:
+            continue
+        others = set().union(*(set(q.tolist()) for j, q in enumerate(out) if j != i))
+        on = [k for k in range(len(p)) if int(p[k]) in others]
+        if not on:
+            continue
+        j = on[-1]
+        tail = graph.centres[p[j:]]
+        length = float(np.linalg.norm(np.diff(tail, axis=0), axis=1).sum())
+        if length < graph.radii[p[j]]:
+            out[i] = p[:j + 1]
+            passing.add(int(p[-1]))
+    return out, passing
+
+
 def _progress(enabled: bool, total: int):
     from tqdm import tqdm  # noqa: PLC0415 - only when progress is wanted
 
@@ -129,8 +159,10 @@ def extract_voronoi(vessel: VesselMesh, *, inlet: int | None = None,
                 continue
             paths.append(ring)
             known |= set(new.tolist())
+    seed_nodes = {n for n, port in ends if port is None} - set(roots)
+    paths, passing = _prune_seed_stubs(paths, seed_nodes, graph)
     bar.update(1)
-    terminals = {n for n, _ in ends} | set(roots)
+    terminals = ({n for n, _ in ends} | set(roots)) - passing
     chains = chains_of_union(paths, terminals)
     node_ids: dict[int, int] = {}
     nodes: list[Node] = []

@@ -14,14 +14,17 @@ from anatomy.target import DEFAULT_INTO_BRANCH_MM, shaft_direction
 def test_default_window_is_5_mm_past_the_pcom_origin(phantom_target):
     t = phantom_target
     bif = [s for s, _n, deg in t.path.path.junctions if deg >= 3]
-    assert t.window.bifurcation_s == pytest.approx(bif[-1])
-    assert t.window.s_end == pytest.approx(bif[-1] + DEFAULT_INTO_BRANCH_MM)
+    # the origin is where the PComm's centerline has left the ICA's by half its radius:
+    # past the junction node, by less than the ICA's radius
+    r_node = float(np.interp(bif[-1], t.path.path.s, t.path.path.radii))
+    assert bif[-1] < t.window.bifurcation_s < bif[-1] + r_node
+    assert t.window.s_end == pytest.approx(t.window.bifurcation_s + DEFAULT_INTO_BRANCH_MM)
     assert t.window.length == pytest.approx(20.0)
     # the last bifurcation is the PComm origin on the ICA (the exact one, within 2 radii)
     layout = cow_layout()
     pcom_origin = next(j for j in layout.junctions if j.name == "pcom-origin")
     s, pts = t.path.path.s, t.path.path.points
-    at = np.array([np.interp(bif[-1], s, pts[:, k]) for k in range(3)])
+    at = np.array([np.interp(t.window.bifurcation_s, s, pts[:, k]) for k in range(3)])
     assert np.linalg.norm(at - pcom_origin.position) < 2 * pcom_origin.radius
     # the window's distal end lies on the PComm's exact centerline
     pcom = layout.vessel("pcom").curve
