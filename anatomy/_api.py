@@ -15,7 +15,7 @@ from .centerlines import (
     read_centerlines,
 )
 from .centerlines._smooth import resample
-from .mesh import VesselMesh, load_vessel
+from .mesh import VesselMesh, load_vessel, mesh_stem
 from .paths import (
     Landmarks,
     NamedPath,
@@ -143,7 +143,7 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
                        *, centerlines: str | Path | None = None, backend: str = "voronoi",
                        into_branch_mm: float = DEFAULT_INTO_BRANCH_MM,
                        spacing_mm: float = DEFAULT_TARGET_SPACING_MM,
-                       keep: str = "largest") -> AnatomyTarget:
+                       keep: str = "largest", label: int | None = None) -> AnatomyTarget:
     """Mesh -> centerlines -> named path -> tip window -> target in the base frame.
 
     Parameters
@@ -164,6 +164,7 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
     backend : "voronoi" (built in) or "vmtk"
     into_branch_mm : default window end past the last bifurcation, mm
     spacing_mm : spacing of the returned target points, mm
+    label : the label value to mesh when ``mesh_path`` is a label map (NIfTI, NRRD)
 
     Raises
     ------
@@ -177,10 +178,10 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
         mesh_path = bundled_mesh_path()
     mesh_path = Path(mesh_path)
     with _progress(progress) as bar:
-        vessel = load_vessel(mesh_path, units=units, coords=coords, keep=keep)
+        vessel = load_vessel(mesh_path, units=units, coords=coords, keep=keep, label=label)
         bar.update(1)
         marks = _choose_landmarks(mesh_path, landmarks, vessel, units)
-        mesh_name = mesh_path.name[: -len(mesh_path.suffix)] if mesh_path.suffix else mesh_path.name
+        mesh_name = mesh_stem(mesh_path)
         # check the names before the long step
         ends = end_points(path, marks, vessel.ports, mesh_name)
         (_a, pa, ka) = ends[0]

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._errors import MeshFileError
-from ._coords import DEFAULT_UNSTATED, normalize_system
+from .._errors import MeshFileError, UnitsError
+from ._coords import DEFAULT_UNSTATED, convert_points, normalize_system
 from ._ports import Port, find_ports
 from ._registry import read_raw
 from ._repair import MeshReport, repair_surface
@@ -108,32 +108,48 @@ def surface_from_arrays(vertices: np.ndarray, faces: np.ndarray, *, units: str =
 
 
 def load_vessel(path: str | Path, *, units: str = "mm", coords: str | None = None,
-                keep: str = "largest") -> VesselMesh:
+                keep: str = "largest", label: int | None = None) -> VesselMesh:
     """Read, check and repair a vessel surface; find its ports.
 
     Parameters
     ----------
-    path : STL, OBJ, PLY, OFF; VTP or VTK polydata when vtk is installed
-    units : "mm" (default), "cm" or "m": the file's length unit; output is mm
+    path : STL, OBJ, PLY, OFF; VTP or VTK polydata when vtk is installed; or a label map
+        (NIfTI ``.nii``/``.nii.gz``, NRRD ``.nrrd``/``.seg.nrrd``), whose surface is
+        extracted in the image's world coordinates (mm)
+    units : "mm" (default), "cm" or "m": the file's length unit; output is mm (a label
+        map carries its own spacing: only "mm" is accepted for it)
     coords : "ras", "lps" or None: the file's axes. None takes what the file states
-        (3D Slicer writes ``SPACE=...``), else LPS, as 3D Slicer assumes.
+        (3D Slicer writes ``SPACE=...``), else LPS, as 3D Slicer assumes. For a label map,
+        whose world is fixed by the image, the surface is converted to these axes.
     keep : "largest" connected piece (default; the others are reported) or "all"
+    label : the label value to mesh in a label map (default: its only label)
 
     Raises
     ------
     MeshFileError, UnitsError, CoordinateSystemError
     """
     p = Path(path)
-    raw = read_raw(p)
-    if coords is not None:
+    raw = read_raw(p, label=label)
+    vertices = raw.vertices
+    if raw.from_image:
+        if units != "mm":
+            raise UnitsError(f"{p}: a label map carries its own voxel spacing in mm; drop "
+                             f"--units {units}")
+        system, how = raw.stated_space or "RAS", "image"
+        if coords is not None and normalize_system(coords) != system:
+            vertices = convert_points(vertices, system, coords)
+            how = f"option (converted from the image's {system})"
+            system = normalize_system(coords)
+    elif coords is not None:
         system, how = normalize_system(coords), "option"
     elif raw.stated_space:
         system, how = raw.stated_space, "file header"
     else:
         system, how = DEFAULT_UNSTATED, "assumed (file states none; as 3D Slicer does)"
-    vessel = surface_from_arrays(raw.vertices, raw.faces, units=units, coordinate_system=system,
+    vessel = surface_from_arrays(vertices, raw.faces, units=units, coordinate_system=system,
                                  coordinate_source=how, source=str(p), keep=keep,
-                                 stated_space=raw.stated_space)
+                                 stated_space=None if raw.from_image else raw.stated_space)
+    vessel.report.notes[:0] = list(raw.notes)
     if len(vessel.faces) < 4:
         raise MeshFileError(f"{p}: only {len(vessel.faces)} usable faces; not a vessel surface")
     return vessel

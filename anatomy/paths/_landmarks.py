@@ -50,8 +50,10 @@ class Landmarks:
 
 def landmarks_beside(mesh_path: str | Path) -> Path | None:
     """``NAME.mrk.json`` or ``NAME.landmarks.json`` next to ``NAME.<ext>``, if present."""
+    from ..mesh import mesh_stem  # noqa: PLC0415 - the registry knows .nii.gz, .seg.nrrd
+
     p = Path(mesh_path)
-    stem = p.name[: -len(p.suffix)] if p.suffix else p.name
+    stem = mesh_stem(p)
     for suffix in BESIDE_SUFFIXES:
         cand = p.with_name(stem + suffix)
         if cand.is_file():

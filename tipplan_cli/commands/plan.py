@@ -31,6 +31,7 @@ EXAMPLES = """\
   plan-tip --path ica-r_mca-r --out plans/right-mca
   plan-tip --vessel cow.stl --path ica_pcom --format lra
   plan-tip --vessel seg.stl --units m --landmarks seg.mrk.json --path ica_pcom
+  plan-tip --vessel seg.nii.gz --label 1 --landmarks seg.mrk.json --path ica_pcom
   plan-tip --target tip.csv --max-pinches 3 --json > plan.json
   plan-tip --target measured.csv --align rigid
   plan-tip --path ica_pcom --send socket://127.0.0.1:5555"""
@@ -44,7 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src = p.add_argument_group("target (default: --path on the bundled phantom)")
     one = src.add_mutually_exclusive_group()
     one.add_argument("--vessel", type=Path, metavar="MESH",
-                     help="vessel surface (STL, OBJ, PLY, OFF; VTP/VTK with vtk)")
+                     help="vessel surface (STL, OBJ, PLY, OFF; VTP/VTK with vtk) or label map "
+                          "(NIfTI .nii/.nii.gz, NRRD .nrrd/.seg.nrrd)")
     one.add_argument("--target", type=Path, metavar="CSV",
                      help="target centerline: CSV x,y,z in mm, base (proximal) first, header "
                           "optional")
@@ -55,6 +57,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     an.add_argument("--landmarks", type=Path, metavar="FILE",
                     help="landmarks (.mrk.json or {name: [x, y, z]}); default: MESH.mrk.json "
                          "or MESH.landmarks.json beside the mesh")
+    an.add_argument("--label", type=int, metavar="N",
+                    help="label value of the vessel in a label map (default: its only label)")
     an.add_argument("--units", choices=("mm", "cm", "m"), default=None,
                     help="units of the mesh file (default mm)")
     an.add_argument("--coords", choices=("ras", "lps"),
@@ -152,7 +156,8 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
                                 "anatomy targets come with their own base frame")
     anatomy_options = {"landmarks": args.landmarks, "units": args.units or "mm",
                        "coords": args.coords, "window_end_mm": args.window_end,
-                       "centerlines": args.centerlines, "backend": args.backend}
+                       "centerlines": args.centerlines, "backend": args.backend,
+                       "label": args.label}
     return pipeline.plan_from_vessel(
         args.vessel, args.path or DEFAULT_PATH, profile=profile, calibration=calibration,
         limits=limits, wire=wire, force=force, anatomy_options=anatomy_options,
