@@ -8,7 +8,8 @@
 - exports: :data:`FORMATS` registry, :func:`export_program` (json, csv, lra, ybc,
   firmware) with parsers;
 - link: :func:`open_port` (no board reset), :class:`Link`, :func:`send_program`
-  (journal, resume, reboot detection, e-stop);
+  (journal, resume, reboot detection, e-stop) on the reusable core :func:`stream_steps`;
+  :func:`load_secret` (the shared secret of authenticated links);
 - virtual robot: :class:`VirtualBenchHardware`, :class:`VirtualFirmware`,
   :class:`VirtualBench` (in-process, fault injection), :func:`serve_tcp`,
   :func:`serve_pty`; :func:`run_schedule` runs one seeded fault schedule.
@@ -16,6 +17,7 @@
 The protocol is specified in ``docs/protocol.md``.
 """
 
+from ._auth import AuthError, load_secret
 from ._clock import Clock, ManualClock, SystemClock
 from ._compiler import Move, Program, Step, StepId, compile_plan, plan_rolls, wrap_angle
 from ._errors import (
@@ -28,8 +30,10 @@ from ._errors import (
     PlanRefusedError,
     ProfileError,
     ProtocolError,
+    RobotBusyError,
     RobotError,
     SendCancelledError,
+    StepTimeoutError,
 )
 from ._exports import (
     FORMATS,
@@ -62,7 +66,7 @@ from ._protocol import (
     encode_reply,
 )
 from ._schema import plan_schema
-from ._sender import SendReport, send_program
+from ._sender import SendReport, send_program, stream_steps
 from ._sim_transport import (
     FaultInjector,
     FaultSpec,
@@ -78,6 +82,7 @@ __all__ = [
     "ESTOP_LINE",
     "FORMATS",
     "PROTOCOL_VERSION",
+    "AuthError",
     "BendTable",
     "CheckedPlan",
     "Clock",
@@ -110,6 +115,7 @@ __all__ = [
     "ProfileError",
     "Program",
     "ProtocolError",
+    "RobotBusyError",
     "RobotError",
     "RobotProfile",
     "ScheduleResult",
@@ -117,6 +123,7 @@ __all__ = [
     "SendCancelledError",
     "SendReport",
     "Step",
+    "StepTimeoutError",
     "StepId",
     "SystemClock",
     "VirtualBench",
@@ -134,6 +141,7 @@ __all__ = [
     "encode_reply",
     "export_program",
     "load_profile",
+    "load_secret",
     "open_port",
     "open_pty",
     "parse_profile",
@@ -144,5 +152,6 @@ __all__ = [
     "send_program",
     "serve_pty",
     "serve_tcp",
+    "stream_steps",
     "wrap_angle",
 ]

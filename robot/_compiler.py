@@ -34,6 +34,8 @@ that stays inside it (dynamic programming over the representatives: unwinding).
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -141,6 +143,26 @@ class Program:
     @property
     def duration_s(self) -> float:
         return sum(s.duration_s for s in self.steps)
+
+    @property
+    def identity(self) -> str:
+        """SHA-256 (hex) of what the robot does: the job's identity.
+
+        Taken over the motor-level steps (which fix the commands as executed: nozzle
+        positions, pinch counts and level, feeds), the firmware settings, the plan's
+        calibration and the profile's SHA-256, and nothing else: re-planning the same
+        target gives the same identity under a new plan checksum (solver timings, file
+        paths), so a job is recognised whichever file it comes from.
+        """
+        cal = self.plan.calibration
+        body = {"format": "tipplan.job-identity", "version": 1,
+                "profile_sha256": self.profile.sha256,
+                "calibration": {"theta_per_pinch_rad": cal.theta_per_pinch_rad,
+                                "beta_deg": self.plan.pinch_level.beta_deg},
+                "settings": self.settings,
+                "steps": [[str(s.id), *(mv.text() for mv in s.moves)] for s in self.steps]}
+        text = json.dumps(body, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("ascii")).hexdigest()
 
     def segment_end_ordinals(self) -> tuple[int, ...]:
         """Ordinal of the last step of each segment (index 0 = segment 1)."""

@@ -29,6 +29,14 @@ class LinkError(RobotError):
     """The robot cannot be reached or stopped answering; the job can be resumed."""
 
 
+class RobotBusyError(LinkError):
+    """Another host holds the robot's session; nothing was sent."""
+
+
+class StepTimeoutError(LinkError):
+    """A step did not finish within the host's overall deadline (``busy`` for too long)."""
+
+
 class ProtocolError(LinkError):
     """The firmware answered something the protocol does not allow."""
 

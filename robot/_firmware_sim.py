@@ -25,7 +25,10 @@ Nothing here does I/O; ``_sim_transport`` connects it to TCP, a pty or memory.
 from __future__ import annotations
 
 import math
+import re
+import secrets
 from collections import OrderedDict, deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,6 +37,7 @@ import numpy as np
 from plancore.execution import ExecutionNoise
 from plancore.process import WireProcessState
 
+from ._auth import AUTH_SCHEME, new_nonce, proof, proof_matches
 from ._clock import Clock, SystemClock
 from ._compiler import Move, StepId, estimate_duration_s, initial_positions
 from ._profile import RobotProfile
@@ -47,6 +51,13 @@ from ._protocol import (
     is_token,
     parse_step_body,
 )
+
+MAX_JOB_STEPS = 100_000  # a JOB announcing more steps is refused (bounded job record)
+_NONCE_RE = re.compile(r"^[0-9a-f]{32}$")
+
+
+def _is_nonce(text: str) -> bool:
+    return bool(_NONCE_RE.match(text))
 
 
 class MechanicalFaultError(Exception):
@@ -94,12 +105,16 @@ class VirtualBenchHardware:
     rng : generator of the noise draws
     theta_per_pinch_rad : the virtual wire's true bend per pinch at the default pinch
         level; None = what the profile's calibration says
+    max_wire_records : wires (jobs) whose record is kept; older ones and their pinch
+        records are dropped (``dropped_wires`` counts them), so memory stays bounded
     """
 
     def __init__(self, profile: RobotProfile, noise: ExecutionNoise | None = None,
                  rng: np.random.Generator | None = None,
-                 theta_per_pinch_rad: float | None = None) -> None:
+                 theta_per_pinch_rad: float | None = None,
+                 max_wire_records: int = 64) -> None:
         self.profile = profile
+        self.max_wire_records = max(1, int(max_wire_records))
         self.noise = noise or ExecutionNoise()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         default = profile.default_pinch_level
@@ -123,6 +138,7 @@ class VirtualBenchHardware:
         self.wires: dict[str, WireRun] = {}
         self.pinches: list[PinchRecord] = []
         self.faults: list[str] = []
+        self.dropped_wires = 0
 
     # -- jobs -----------------------------------------------------------------------
     def load_wire(self, job: str) -> None:
@@ -131,7 +147,14 @@ class VirtualBenchHardware:
         run = WireRun(job=job)
         run.wire_theta_rad = self.noise.draw_wire_theta(self._nominal[self._default_beta],
                                                         self.rng)
+        self.wires.pop(job, None)
         self.wire, self.wires[job] = run, run
+        while len(self.wires) > self.max_wire_records:  # bounded memory: forget the oldest
+            old = next(iter(self.wires))
+            del self.wires[old]
+            self.pinches = [p for p in self.pinches if p.job != old]
+            self.dropped_wires += 1
+            del self.faults[:-self.max_wire_records]
 
     def zero_counters(self) -> None:
         """The firmware's position counters restart at 0 here (job start or reboot)."""
@@ -239,42 +262,99 @@ class FirmwareSettings:
 
     Attributes
     ----------
-    rx_frames : frames the receive queue holds (advertised in HELLO as ``rx``)
+    rx_frames : frames the receive queue holds per connection (advertised in HELLO as ``rx``)
     keepalive_s : period of ``busy`` replies while a step executes, s
     time_scale : simulated motion time factor (0 = steps complete at once)
     reply_cache : replies kept to answer duplicated frames identically
+    session_idle_s : the session owner's connection counts as gone after this long
+        without a frame from it (and no step running), s; another host may then take over
+    max_boot_records : boot ids kept in :attr:`VirtualFirmware.boot_ids`
     """
 
     rx_frames: int = 4
     keepalive_s: float = 0.5
     time_scale: float = 0.0
     reply_cache: int = 32
+    session_idle_s: float = 5.0
+    max_boot_records: int = 64
+
+
+@dataclass
+class _Connection:
+    """One transport connection's state (a serial line is a single connection)."""
+
+    auth_required: bool
+    nonce: str
+    line: bytearray = field(default_factory=bytearray)
+    out: bytearray = field(default_factory=bytearray)
+    authenticated: bool = False
+    failed: bool = False
+    challenged: tuple[str, str] | None = None  # (session, host nonce) of the last HELLO
+    queued: int = 0
+
+    @property
+    def trusted(self) -> bool:
+        return self.authenticated or not self.auth_required
+
+
+def _default_boot_id() -> str:
+    return secrets.token_hex(4)
 
 
 class VirtualFirmware:
     """The firmware's protocol state machine (``docs/protocol.md``).
 
-    Use :meth:`receive` with bytes from the host and :meth:`poll` for bytes to send.
+    Use :meth:`receive` with bytes from a host and :meth:`poll` for bytes to send; both
+    take the transport connection (``conn``, default 0 = the only connection of a serial
+    line or the in-memory port). A TCP server opens one connection per client with
+    :meth:`open_connection` and closes it with :meth:`close_connection`.
+
+    Parameters
+    ----------
+    hardware : the bench
+    clock : time source (keepalives, session idle time)
+    rng : unused by the protocol (kept for callers that pass one); boot ids and nonces
+        come from OS entropy so that every start differs
+    settings : :class:`FirmwareSettings`
+    secret : the shared secret; when set every connection must authenticate at HELLO
+    boot_id_source : returns a new boot id (default: 32 random bits from the OS)
+
+    Interlocks the firmware enforces itself (whatever the host does): one session owner
+    at a time, no second ``JOB`` on a wire already worked on until ``NEWWIRE`` confirms a
+    new wire (this flag survives a reboot, as non-volatile memory would), authentication
+    before anything on a connection that requires it.
     """
 
     def __init__(self, hardware: VirtualBenchHardware, *, clock: Clock | None = None,
                  rng: np.random.Generator | None = None,
-                 settings: FirmwareSettings | None = None) -> None:
+                 settings: FirmwareSettings | None = None, secret: bytes | None = None,
+                 boot_id_source: Callable[[], str] | None = None) -> None:
         self.hw = hardware
         self.clock = clock or SystemClock()
         self.rng = rng if rng is not None else np.random.default_rng()
         self.cfg = settings or FirmwareSettings()
+        self.secret = secret
+        self._boot_id_source = boot_id_source or _default_boot_id
         self.step_listeners: list[Any] = []
         self.boot_ids: list[str] = []
-        self._out = bytearray()
+        self._conns: dict[int, _Connection] = {0: self._fresh_connection()}
+        self._next_conn = 1
+        # non-volatile: a wire that a job has worked on stays in the machine over a reset
+        self.wire_used = False
         self.boot()
+
+    def _fresh_connection(self) -> _Connection:
+        return _Connection(auth_required=self.secret is not None, nonce=new_nonce())
 
     # -- power ----------------------------------------------------------------------
     def boot(self) -> None:
         """Power-on / reset: RAM state is lost, a new boot id is drawn and announced."""
-        self.boot_id = f"{int(self.rng.integers(0, 2**32)):08x}"
+        self.boot_id = self._boot_id_source()
         self.boot_ids.append(self.boot_id)
+        del self.boot_ids[:-self.cfg.max_boot_records]
         self.session: str | None = None
+        self.owner: int | None = None
+        self._owner_seen = self.clock.now()
         self.expected = 0
         self._rs_for: int | None = None
         self.job: str | None = None
@@ -282,17 +362,18 @@ class VirtualFirmware:
         self.last = -1
         self.halted: str | None = None
         self.settings = {"RV": 1000, "XV": 1000, "SV": 0}
-        self._line = bytearray()
-        self._queue: deque[bytes] = deque()
+        self._queue: deque[tuple[int, bytes]] = deque()
         self._cache: OrderedDict[int, str] = OrderedDict()
         self._busy_until: float | None = None
         self._pending: str | None = None
         self._pending_seq = 0
+        self._pending_conn = 0
         self._next_keepalive = 0.0
-        self._out.clear()
         self._reboot_requested = False
+        for cid in list(self._conns):  # a reset forgets every authentication
+            self._conns[cid] = self._fresh_connection()
         self.hw.zero_counters()
-        self._emit(f"start boot={self.boot_id} proto={PROTOCOL_VERSION}")
+        self._broadcast(f"start boot={self.boot_id} proto={PROTOCOL_VERSION}")
 
     reboot = boot
 
@@ -308,43 +389,83 @@ class VirtualFirmware:
             return "idle"
         return "done" if self.last >= self.n_steps - 1 else "ready"
 
-    # -- bytes ----------------------------------------------------------------------
-    def _emit(self, body: str) -> None:
-        self._out += encode_reply(body)
+    # -- connections ----------------------------------------------------------------
+    def open_connection(self) -> int:
+        """A new transport connection (a TCP client); returns its id."""
+        cid = self._next_conn
+        self._next_conn += 1
+        self._conns[cid] = self._fresh_connection()
+        return cid
 
-    def discard_output(self) -> None:
+    def close_connection(self, conn: int) -> None:
+        """The transport connection closed: its frames are dropped, its session released."""
+        self._conns.pop(conn, None)
+        self._queue = deque((c, ln) for c, ln in self._queue if c != conn)
+        if self.owner == conn:
+            self.owner = None
+
+    def connection_failed(self, conn: int) -> bool:
+        """True if ``conn`` failed authentication (the transport should close it)."""
+        c = self._conns.get(conn)
+        return c is not None and c.failed
+
+    @property
+    def connections(self) -> int:
+        return len(self._conns)
+
+    def _emit(self, body: str, conn: int = 0) -> None:
+        c = self._conns.get(conn)
+        if c is not None:
+            c.out += encode_reply(body)
+
+    def _broadcast(self, body: str) -> None:
+        for c in self._conns.values():
+            c.out += encode_reply(body)
+
+    def discard_output(self, conn: int = 0) -> None:
         """Drop replies not yet sent (the connection they were for is gone)."""
-        self._out.clear()
+        c = self._conns.get(conn)
+        if c is not None:
+            c.out.clear()
 
-    def new_connection(self) -> None:
-        """A transport connection opened: forget a partial line from the old one."""
-        self._line.clear()
-        self._out.clear()
+    def new_connection(self, conn: int = 0) -> None:
+        """Connection ``conn`` was re-opened (a serial line, the in-memory port): forget a
+        partial line, unsent replies and its authentication."""
+        self._conns[conn] = self._fresh_connection()
+        self._queue = deque((c, ln) for c, ln in self._queue if c != conn)
 
-    def receive(self, data: bytes) -> None:
-        """Bytes from the host; complete lines are queued, the e-stop line acts at once."""
+    def receive(self, data: bytes, conn: int = 0) -> None:
+        """Bytes from a host; complete lines are queued, the e-stop line acts at once."""
+        c = self._conns.get(conn)
+        if c is None or c.failed:
+            return
         for b in data:
             if b != 0x0A:
-                self._line.append(b)
-                if len(self._line) > MAX_LINE:
-                    self._line.clear()
-                    self._bad_frame()
+                c.line.append(b)
+                if len(c.line) > MAX_LINE:
+                    c.line.clear()
+                    self._bad_frame(conn)
                 continue
-            line = bytes(self._line).rstrip(b"\r")
-            self._line.clear()
+            line = bytes(c.line).rstrip(b"\r")
+            c.line.clear()
             if line + b"\n" == ESTOP_LINE:
-                self._halt("estop")
+                if c.trusted:  # an unauthenticated connection may not even stop the robot
+                    self._halt("estop")
             elif line:
-                if len(self._queue) >= self.cfg.rx_frames:
+                if c.queued >= self.cfg.rx_frames:
                     continue  # receive queue overflow: the frame is lost, resend follows
-                self._queue.append(line)
+                c.queued += 1
+                self._queue.append((conn, line))
         self._run()
 
-    def poll(self) -> bytes:
-        """Bytes to send to the host now (after running what is due)."""
+    def poll(self, conn: int = 0) -> bytes:
+        """Bytes to send to the host on ``conn`` now (after running what is due)."""
         self._run()
-        out = bytes(self._out)
-        self._out.clear()
+        c = self._conns.get(conn)
+        if c is None:
+            return b""
+        out = bytes(c.out)
+        c.out.clear()
         return out
 
     def next_event_s(self) -> float | None:
@@ -359,61 +480,84 @@ class VirtualFirmware:
         if self._busy_until is not None:
             if now < self._busy_until:
                 if now >= self._next_keepalive:
-                    self._emit(f"busy {self._pending_seq}")
+                    self._emit(f"busy {self._pending_seq}", self._pending_conn)
                     self._next_keepalive = now + self.cfg.keepalive_s
                 return
             self._finish_pending()
         while self._queue and self._busy_until is None:
-            self._handle(self._queue.popleft())
+            conn, line = self._queue.popleft()
+            c = self._conns.get(conn)
+            if c is None:
+                continue
+            c.queued -= 1
+            self._handle(conn, line)
             if self._reboot_requested:
                 self.boot()
                 return
 
     def _finish_pending(self) -> None:
         if self._pending is not None:
-            self._emit(self._pending)
+            self._emit(self._pending, self._pending_conn)
+            self._owner_seen = self.clock.now()
         self._pending, self._busy_until = None, None
 
-    def _bad_frame(self) -> None:
-        if self.session is not None and self._rs_for != self.expected:
+    def _bad_frame(self, conn: int) -> None:
+        if conn == self.owner and self.session is not None and self._rs_for != self.expected:
             self._rs_for = self.expected
-            self._emit(f"rs {self.expected}")
+            self._emit(f"rs {self.expected}", conn)
 
     def _reply(self, seq: int, body: str, duration_s: float = 0.0) -> None:
+        """Reply to the session owner's frame ``seq`` (cached for duplicates)."""
         self._cache[seq] = body
         while len(self._cache) > self.cfg.reply_cache:
             self._cache.popitem(last=False)
         delay = duration_s * self.cfg.time_scale
+        conn = self.owner if self.owner is not None else 0
         if delay > 0:
             now = self.clock.now()
-            self._pending, self._pending_seq = body, seq
+            self._pending, self._pending_seq, self._pending_conn = body, seq, conn
             self._busy_until = now + delay
             self._next_keepalive = now + self.cfg.keepalive_s
         else:
-            self._emit(body)
+            self._emit(body, conn)
 
-    def _handle(self, line: bytes) -> None:
+    def _owner_active(self) -> bool:
+        if self.owner is None or self.owner not in self._conns:
+            return False
+        if self._busy_until is not None:
+            return True
+        return self.clock.now() - self._owner_seen < self.cfg.session_idle_s
+
+    def _handle(self, conn: int, line: bytes) -> None:
         frame = decode_frame(line)
         if frame is None:
-            self._bad_frame()
+            self._bad_frame(conn)
             return
         seq, body = frame
         words = body.split(" ")
+        c = self._conns[conn]
         if words[0] == "HELLO":
-            self._hello(seq, words)
+            self._hello(conn, c, seq, words)
             return
-        if self.session is None:
-            self._emit(f"er {seq} nosession send HELLO first")
+        if words[0] == "AUTH":
+            self._auth(conn, c, seq, words)
             return
+        if not c.trusted:
+            self._emit(f"er {seq} auth authenticate first: HELLO SESSION NONCE, then AUTH", conn)
+            return
+        if conn != self.owner or self.session is None:
+            self._emit(f"er {seq} nosession send HELLO first", conn)
+            return
+        self._owner_seen = self.clock.now()
         if seq < self.expected:
-            self._emit(self._cache.get(seq, f"ok {seq} dup"))  # duplicate: answer again
+            self._emit(self._cache.get(seq, f"ok {seq} dup"), conn)  # duplicate: answer again
             return
         if seq > self.expected:
-            self._bad_frame()  # a frame was lost: ask for it
+            self._bad_frame(conn)  # a frame was lost: ask for it
             return
         self.expected, self._rs_for = seq + 1, None
-        handler = {"JOB": self._job, "SET": self._set, "STEP": self._step, "LAST": self._last,
-                   "ESTOP": self._estop}.get(words[0])
+        handler = {"JOB": self._job, "NEWWIRE": self._newwire, "SET": self._set,
+                   "STEP": self._step, "LAST": self._last, "ESTOP": self._estop}.get(words[0])
         if handler is None:
             self._reply(seq, f"er {seq} unknown command {words[0]}")
         else:
@@ -421,20 +565,65 @@ class VirtualFirmware:
 
     def _status(self) -> str:
         return format_fields(job=self.job or "-", last=self.last, nsteps=self.n_steps,
-                             state=self.state)
+                             state=self.state, wire="used" if self.wire_used else "new")
 
-    def _hello(self, seq: int, words: list[str]) -> None:
-        if len(words) != 2 or not is_token(words[1]):
-            self._emit(f"er {seq} syntax HELLO SESSION")
+    def _hello(self, conn: int, c: _Connection, seq: int, words: list[str]) -> None:
+        if len(words) not in (2, 3) or not all(is_token(w) for w in words[1:]):
+            self._emit(f"er {seq} syntax HELLO SESSION [NONCE]", conn)
             return
-        if words[1] != self.session:  # a new session: sequence numbers restart here
-            self.session, self.expected, self._rs_for = words[1], seq + 1, None
+        session = words[1]
+        if not c.trusted:
+            if len(words) != 3 or not _is_nonce(words[2]):
+                self._emit(f"er {seq} auth this robot requires the shared secret: HELLO "
+                           "SESSION NONCE (32 hex digits), then AUTH PROOF", conn)
+                return
+            c.challenged = (session, words[2])
+            assert self.secret is not None
+            robot_proof = proof(self.secret, "robot", c.nonce, words[2], session)
+            self._emit(f"ok {seq} session={session} auth={AUTH_SCHEME} nonce={c.nonce} "
+                       f"proof={robot_proof}", conn)
+            return
+        self._claim(conn, seq, session)
+
+    def _auth(self, conn: int, c: _Connection, seq: int, words: list[str]) -> None:
+        if not c.auth_required:
+            self._emit(f"er {seq} syntax AUTH: this connection needs no authentication", conn)
+            return
+        if c.challenged is None or len(words) != 2:
+            self._emit(f"er {seq} auth send HELLO SESSION NONCE first, then AUTH PROOF", conn)
+            return
+        session, host_nonce = c.challenged
+        assert self.secret is not None
+        if not proof_matches(proof(self.secret, "host", c.nonce, host_nonce, session),
+                             words[1]):
+            c.failed = True  # one guess per connection; the transport closes it
+            self._emit(f"er {seq} auth wrong proof: the host's shared secret is not this "
+                       "robot's", conn)
+            return
+        c.authenticated = True
+        if conn == self.owner and session == self.session and seq < self.expected:
+            self._emit(self._cache.get(seq, f"ok {seq} dup"), conn)  # a resent AUTH
+            return
+        self._claim(conn, seq, session)
+
+    def _claim(self, conn: int, seq: int, session: str) -> None:
+        """Give the session to ``conn`` unless another live host holds it."""
+        if self.owner is not None and self.owner != conn and self._owner_active():
+            age = self.clock.now() - self._owner_seen
+            self._emit(f"er {seq} owned state={self.state} another host holds the robot "
+                       f"(active {age:.1f} s ago); try again when it has finished", conn)
+            return
+        if conn != self.owner or session != self.session:
+            # a new session (or a new owner): sequence numbers restart here
+            self.owner, self.session = conn, session
+            self.expected, self._rs_for = seq + 1, None
             self._cache.clear()
         elif seq < self.expected:  # a duplicate of an answered frame
-            self._emit(self._cache.get(seq, f"ok {seq} dup"))
+            self._emit(self._cache.get(seq, f"ok {seq} dup"), conn)
             return
         else:  # the same session asks again (its answer was lost)
             self.expected, self._rs_for = seq + 1, None
+        self._owner_seen = self.clock.now()
         body = (f"ok {seq} session={self.session} boot={self.boot_id} proto={PROTOCOL_VERSION}"
                 f" rx={self.cfg.rx_frames} {self._status()}")
         self._reply(seq, body)
@@ -447,10 +636,32 @@ class VirtualFirmware:
             self._reply(seq, f"er {seq} syntax JOB ID PLAN NSTEPS")
             return
         if words[1] != self.job:
-            self.job, self.n_steps, self.last = words[1], int(words[3]), -1
+            if self.wire_used:
+                self._reply(seq, f"er {seq} newwire state={self.state} the wire in the robot "
+                            "was already worked on; load a new wire and confirm it (NEWWIRE) "
+                            "before a new job")
+                return
+            n_steps = int(words[3])
+            if not 1 <= n_steps <= MAX_JOB_STEPS:
+                self._reply(seq, f"er {seq} range JOB NSTEPS {n_steps} outside "
+                            f"1..{MAX_JOB_STEPS}")
+                return
+            self.job, self.n_steps, self.last = words[1], n_steps, -1
+            self.wire_used = True
             self.hw.load_wire(self.job)
         self._reply(seq, f"ok {seq} {self._status()}")
 
+    def _newwire(self, seq: int, body: str, words: list[str]) -> None:
+        if self.halted:
+            self._reply(seq, f"er {seq} {self.halted} halted: restart the board")
+            return
+        if len(words) != 1:
+            self._reply(seq, f"er {seq} syntax NEWWIRE")
+            return
+        # the operator confirmed a fresh wire: the old job is closed, a new one may start
+        self.wire_used = False
+        self.job, self.n_steps, self.last = None, 0, -1
+        self._reply(seq, f"ok {seq} {self._status()}")
     def _set(self, seq: int, body: str, words: list[str]) -> None:
         new = {}
         for tok in words[1:]:
@@ -474,8 +685,10 @@ class VirtualFirmware:
         if self.halted is None:
             self.halted = reason
             self._queue.clear()
+            for c in self._conns.values():
+                c.queued = 0
             self._finish_pending()
-            self._emit(f"halt {reason}")
+            self._broadcast(f"halt {reason}")
 
     def _step(self, seq: int, body: str, words: list[str]) -> None:
         if self.halted:

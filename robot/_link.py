@@ -22,6 +22,15 @@ from typing import Any, Protocol
 
 import serial
 
+from ._auth import (
+    AUTH_SCHEME,
+    SECRET_ENV,
+    SECRET_FILE_ENV,
+    AuthError,
+    new_nonce,
+    proof,
+    proof_matches,
+)
 from ._clock import Clock, SystemClock
 from ._errors import (
     EmergencyStopError,
@@ -29,6 +38,8 @@ from ._errors import (
     FirmwareRebootedError,
     LinkError,
     ProtocolError,
+    RobotBusyError,
+    StepTimeoutError,
 )
 from ._protocol import (
     ESTOP_LINE,
@@ -125,6 +136,11 @@ class LinkTimeouts:
     reconnect_attempts : connection attempts before giving up (the job is resumable)
     reconnect_delay_s : wait between attempts
     window : frames in flight at most (also bounded by the firmware's ``rx``)
+    frame_deadline_s : overall deadline of one frame (a step: at least this, see
+        ``step_deadline_factor``): a firmware that answers ``busy`` for longer is given up
+    step_deadline_factor : a step may take this many times its estimated duration
+    keepalive_s : while the host waits (the user's confirmation) it sends ``LAST`` this
+        often, so the firmware does not hand the session to another host
     """
 
     ack_s: float = 1.0
@@ -133,6 +149,9 @@ class LinkTimeouts:
     reconnect_attempts: int = 6
     reconnect_delay_s: float = 0.5
     window: int = 4
+    frame_deadline_s: float = 30.0
+    step_deadline_factor: float = 3.0
+    keepalive_s: float = 1.5
 
 
 def clear_hupcl(port: Any) -> bool:
@@ -207,6 +226,8 @@ class Hello:
     last: int
     n_steps: int
     state: str
+    wire: str = "new"
+    authenticated: bool = False
 
 
 class Link:
@@ -217,11 +238,16 @@ class Link:
     port : an open port (pyserial object or any :class:`Port`)
     clock : time source for deadlines
     timeouts : :class:`LinkTimeouts`
+    secret : the shared secret (``robot.load_secret``); answers the firmware's challenge
+    require_auth : refuse a firmware that does not authenticate (a TCP link that can
+        leave the machine)
     """
 
     def __init__(self, port: Port, clock: Clock | None = None,
-                 timeouts: LinkTimeouts | None = None) -> None:
+                 timeouts: LinkTimeouts | None = None, secret: bytes | None = None,
+                 require_auth: bool = False) -> None:
         self.port = port
+        self.secret, self.require_auth = secret, require_auth
         self.clock = clock or SystemClock()
         self.t = timeouts or LinkTimeouts()
         self.stats = LinkStats()
@@ -286,16 +312,21 @@ class Link:
 
     # -- frames -------------------------------------------------------------------------
     def transact(self, bodies: list[str],
-                 on_ack: Callable[[int, Reply | None], None] | None = None) -> list[Reply | None]:
+                 on_ack: Callable[[int, Reply | None], None] | None = None,
+                 deadlines_s: list[float] | None = None,
+                 describe: Callable[[int], str] | None = None) -> list[Reply | None]:
         """Send frame bodies in order and return each one's ``ok`` reply.
 
         ``on_ack(i, reply)`` is called as frame ``i`` is confirmed; ``reply`` is None
         when the confirmation was implied by a later ``ok`` or by ``rs`` (the firmware
-        handles frames strictly in order).
+        handles frames strictly in order). ``deadlines_s[i]`` is the longest frame ``i``
+        may stay the oldest unconfirmed one, ``busy`` replies or not (default
+        ``frame_deadline_s``); ``describe(i)`` names it in the timeout message.
 
         Raises
         ------
-        ConnectionLostError, FirmwareError, EmergencyStopError, FirmwareRebootedError
+        ConnectionLostError, FirmwareError, EmergencyStopError, FirmwareRebootedError,
+        RobotBusyError, AuthError, StepTimeoutError
         """
         first = self._seq
         frames = [encode_frame(first + i, b) for i, b in enumerate(bodies)]
@@ -304,8 +335,13 @@ class Link:
         base = sent = retries = 0
         deadline = self.clock.now() + self.t.ack_s
 
+        def limit(i: int) -> float:
+            return deadlines_s[i] if deadlines_s is not None else self.t.frame_deadline_s
+
+        overall = self.clock.now() + limit(0)
+
         def confirm(upto: int, reply: Reply | None) -> None:
-            nonlocal base, retries, deadline
+            nonlocal base, retries, deadline, overall
             for i in range(base, upto + 1):
                 r = reply if i == upto else None
                 replies[i] = r
@@ -313,8 +349,14 @@ class Link:
                     on_ack(i, r)
             base, retries = upto + 1, 0
             deadline = self.clock.now() + self.t.ack_s
+            if base < len(frames):
+                overall = self.clock.now() + limit(base)
 
         while base < len(frames):
+            if self.clock.now() > overall:
+                what = describe(base) if describe is not None else bodies[base].split()[0]
+                raise StepTimeoutError(f"{what} did not finish within {limit(base):.0f} s "
+                                       "(the robot kept answering busy)")
             while sent < len(frames) and sent - base < self._window:
                 self._write(frames[sent])
                 self.stats.frames_sent += 1
@@ -355,36 +397,93 @@ class Link:
                 if code == "estop":
                     raise EmergencyStopError(f"the robot is in emergency stop; {RESTART_HINT}")
                 if code == "nosession":
-                    # the firmware forgot our session: it restarted; reconnect and compare
+                    # the firmware forgot our session (it restarted, or another host took
+                    # over an idle session): reconnect and compare
                     raise ConnectionLostError("the firmware has no session (did it restart?)")
+                if code == "owned":
+                    raise RobotBusyError(f"the robot is in use by another host (its state: "
+                                         f"{reply.fields.get('state', '?')}); try again when "
+                                         "that host has finished")
+                if code == "auth":
+                    raise AuthError(f"the robot refused the authentication: {text}; check "
+                                    f"that host and robot read the same secret "
+                                    f"(${SECRET_FILE_ENV} or ${SECRET_ENV})")
                 raise FirmwareError(f"the robot refused {bodies[idx].split()[0]}: {code} "
                                     f"{text}".rstrip(), code)
         return replies
 
     def hello(self, session: str) -> Hello:
-        """Open a session: resynchronise framing and learn the firmware's state."""
+        """Open a session: resynchronise framing, authenticate, learn the firmware's state.
+
+        Raises
+        ------
+        AuthError
+            The robot asks for a secret the host does not have, its proof is wrong, or
+            it does not authenticate although ``require_auth``.
+        RobotBusyError
+            Another host holds the session.
+        """
         self._seq = 0
         self._window = 1
         self._write(b"\n")  # ends any partial line the firmware holds
-        for _ in range(self.t.max_retries):
-            (reply,) = self.transact([f"HELLO {session}"])
-            # an ``rs`` can confirm HELLO without its answer: ask again, same session
-            if reply is not None and reply.fields.get("session") == session:
-                break
-        else:
-            raise ConnectionLostError("HELLO was not answered for this session")
+        host_nonce = new_nonce()
+        reply = self._ask(f"HELLO {session} {host_nonce}", session)
+        authenticated = False
+        if "auth" in reply.fields:
+            self._check_robot_proof(reply, session, host_nonce)
+            assert self.secret is not None
+            robot_nonce = reply.fields["nonce"]
+            host_proof = proof(self.secret, "host", robot_nonce, host_nonce, session)
+            reply = self._ask(f"AUTH {host_proof}", session)
+            authenticated = True
+        elif self.require_auth:
+            raise AuthError("the robot did not authenticate itself, but this link can leave "
+                            "the machine: configure the same shared secret on the robot "
+                            "(firmware) and the host; nothing was sent")
         f = reply.fields
         try:
             hello = Hello(boot_id=f["boot"], protocol=int(f["proto"]), rx_frames=int(f["rx"]),
                           job=None if f["job"] == "-" else f["job"], last=int(f["last"]),
-                          n_steps=int(f["nsteps"]), state=f["state"])
+                          n_steps=int(f["nsteps"]), state=f["state"],
+                          wire=f.get("wire", "new"), authenticated=authenticated)
         except (KeyError, ValueError):
-            raise ProtocolError(f"malformed HELLO reply {reply.fields}") from None
-        if hello.protocol != PROTOCOL_VERSION:
-            raise LinkError(f"the firmware speaks protocol {hello.protocol}, this host "
+            if "proto" in f and f["proto"] != str(PROTOCOL_VERSION):
+                hello = None
+            else:
+                raise ProtocolError(f"malformed HELLO reply {reply.fields}") from None
+        proto = f.get("proto")
+        if hello is None or hello.protocol != PROTOCOL_VERSION:
+            raise LinkError(f"the firmware speaks protocol {proto}, this host "
                             f"speaks {PROTOCOL_VERSION}; update one of them")
         self._window = max(1, min(self.t.window, hello.rx_frames))
         return hello
+
+    def _ask(self, body: str, session: str) -> Reply:
+        """One handshake frame, repeated while an ``rs`` confirmed it without its answer."""
+        for _ in range(self.t.max_retries):
+            (reply,) = self.transact([body])
+            if reply is not None and reply.fields.get("session") == session:
+                return reply
+        raise ConnectionLostError(f"{body.split()[0]} was not answered for this session")
+
+    def _check_robot_proof(self, reply: Reply, session: str, host_nonce: str) -> None:
+        f = reply.fields
+        if self.secret is None:
+            raise AuthError(f"the robot requires the shared secret and this host has none: "
+                            f"put it in a file (chmod 600) and set ${SECRET_FILE_ENV} to its "
+                            f"path, or set ${SECRET_ENV}; nothing was sent")
+        if f.get("auth") != AUTH_SCHEME or "nonce" not in f or "proof" not in f:
+            raise AuthError(f"the robot asks for authentication scheme {f.get('auth')!r}, "
+                            f"this host speaks {AUTH_SCHEME!r}; update one of them")
+        expected = proof(self.secret, "robot", f["nonce"], host_nonce, session)
+        if not proof_matches(expected, f["proof"]):
+            raise AuthError("the robot's proof is wrong: it does not know this host's secret "
+                            "(another device at this address, or a different secret); "
+                            "nothing was sent")
+
+    def keepalive(self) -> None:
+        """Ask ``LAST`` (cheap and idempotent) so the firmware keeps this session."""
+        self.transact(["LAST"])
 
     def send_estop(self) -> None:
         """Send the unframed emergency line three times (no reply awaited)."""

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from ._compiler import AXES, Move, Step, StepId
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAX_LINE = 200
 ESTOP_LINE = b"ESTOP!\n"
 

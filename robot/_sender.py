@@ -19,11 +19,22 @@ The rules (``docs/protocol.md``, "Jobs and resume"):
 9. If the port cannot be opened when the call starts, it fails at once (no retries:
    a refused connection or a missing device does not heal in seconds) and says whether
    anything was sent; retries are for reconnecting during a job.
+10. A job is recognised by :attr:`Program.identity` (what the robot does), not by the
+    plan file's checksum: a re-planned copy of a completed plan is refused too.
+11. The firmware's own interlocks back these up (docs/protocol.md): it refuses a second
+    host, and a new ``JOB`` on a wire already worked on until the host sends
+    ``NEWWIRE``, which it does only with ``restart`` (the user's word that a new wire
+    is loaded).
+
+The streaming core, :func:`stream_steps`, sends a run of steps over a connected
+:class:`_Session` with the reconnect/resume rules above; a closed-loop sender can call
+it segment by segment.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -31,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from ._auth import AuthError, is_loopback, url_host
 from ._clock import Clock, SystemClock
 from ._compiler import Program, Step
 from ._errors import (
@@ -40,7 +52,9 @@ from ._errors import (
     JournalError,
     LinkError,
     ProtocolError,
+    RobotBusyError,
     SendCancelledError,
+    StepTimeoutError,
 )
 from ._journal import Journal, JournalState, local_time_text
 from ._link import (
@@ -100,10 +114,12 @@ class _Session:
 
     def __init__(self, open_port: Callable[[], Port], port_name: str, clock: Clock,
                  timeouts: LinkTimeouts, rng: np.random.Generator,
-                 report_stats: LinkStats) -> None:
+                 report_stats: LinkStats, secret: bytes | None = None,
+                 require_auth: bool = False) -> None:
         self.open_port, self.port_name = open_port, port_name
         self.clock, self.t, self.rng = clock, timeouts, rng
         self.stats = report_stats
+        self.secret, self.require_auth = secret, require_auth
         self.link: Link | None = None
 
     def connect(self, first: bool = False) -> tuple[Link, Hello]:
@@ -121,7 +137,8 @@ class _Session:
                     raise
                 last_exc = exc  # mid-job the port may come back (a USB re-enumeration)
                 continue
-            link = Link(port, self.clock, self.t)
+            link = Link(port, self.clock, self.t, secret=self.secret,
+                        require_auth=self.require_auth)
             self.link = link
             try:
                 return link, link.hello(_hex_id(self.rng))
@@ -129,6 +146,10 @@ class _Session:
                 # a boot banner during the handshake: ask again; the boot id in the
                 # HELLO reply is what the job layer compares
                 last_exc = exc
+            except RobotBusyError as exc:
+                if first:
+                    raise
+                last_exc = exc  # mid-job: our old connection may not be released yet
         self.drop()
         raise _NoAnswerError(f"no answer from the robot at {self.port_name} after "
                              f"{self.t.reconnect_attempts} attempts ({last_exc})")
@@ -164,11 +185,32 @@ def _refuse_completed(state: JournalState, journal: Journal) -> None:
 def _reboot_error(program: Program, journal: os.PathLike | str, old: str, new: str,
                   last: int) -> FirmwareRebootedError:
     return FirmwareRebootedError(
-        f"the robot's firmware restarted during the job (boot id {old} -> {new}); the last "
-        f"confirmed step was {describe_step(program, last)} (steps sent after it may or may "
-        "not have run); the wire's state is uncertain, "
-        "so nothing more is sent. Inspect the wire: to shape a new wire run again with "
-        f"--restart (journal {journal})")
+        f"the robot's firmware restarted during the job (boot id {old} -> {new}), so its "
+        "position counters are lost; the last confirmed step was "
+        f"{describe_step(program, last)} (steps sent after it may or may not have run). "
+        "Nothing more is sent: this wire is half-shaped and cannot be finished. Remove it, "
+        "load a new wire, and only then run the same command with --restart to shape the "
+        f"new wire from the start (journal {journal})")
+
+
+def _job_text(job: str | None) -> str:
+    return "no job" if job is None else f"job {job}"
+
+
+def _check_fresh_wire(hello: Hello, restart: bool) -> None:
+    """Refuse, before a journal is written, to start a job on a wire already worked on."""
+    if restart:
+        return
+    if hello.state == "ready":
+        raise FirmwareError(
+            f"the robot holds an unfinished job {hello.job} (last step {hello.last} of "
+            f"{hello.n_steps}): its wire is half-shaped. Resume it from the folder of the plan "
+            "that started it, or remove that wire, load a new one and pass --restart")
+    if hello.state == "done" or hello.wire == "used":
+        what = (f"job {hello.job} completed on it" if hello.state == "done" else
+                "a job worked on it before the robot restarted")
+        raise FirmwareError(f"the wire in the robot is already shaped ({what}); load a new "
+                            "wire and pass --restart to shape it")
 
 
 def send_program(program: Program, open_port: Callable[[], Port], journal_path: os.PathLike | str,
@@ -178,7 +220,8 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
                  progress: Callable[[int], None] | None = None,
                  log: Callable[[str], None] | None = None,
                  restart: bool = False,
-                 rng: np.random.Generator | None = None) -> SendReport:
+                 rng: np.random.Generator | None = None,
+                 secret: bytes | None = None) -> SendReport:
     """Run ``program`` on the robot behind ``open_port``, resuming a journalled job.
 
     Parameters
@@ -195,6 +238,8 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
     restart : ignore the journal (an unfinished or a completed job of this plan) and start
         a new job: a new wire is loaded
     rng : source of the session and job ids (default: fresh OS entropy)
+    secret : the shared secret (``robot.load_secret()``); required for a ``socket://``
+        URL to another machine (``port_name``)
 
     Returns
     -------
@@ -208,16 +253,27 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
     JournalError
         The journal holds another plan's unfinished job, or this plan's completed job
         (without ``restart``); nothing is sent.
+    AuthError
+        The link needs a shared secret that is missing or differs; nothing is sent.
     FirmwareRebootedError, LinkError, FirmwareError, EmergencyStopError, SendCancelledError
     """
     clock = clock or SystemClock()
     t = timeouts or LinkTimeouts()
     rng = rng if rng is not None else np.random.default_rng()
     say = log or (lambda _msg: None)
+    host = url_host(port_name)
+    require_auth = host is not None and not is_loopback(host)
+    if require_auth and secret is None:
+        raise AuthError(f"{port_name} leaves this machine, so the link needs the robot's "
+                        "shared secret: put it in a file (chmod 600) and set "
+                        "TIPPLAN_ROBOT_SECRET_FILE to its path (or set TIPPLAN_ROBOT_SECRET); "
+                        f"{NOTHING_SENT}")
     journal = Journal(journal_path)
     state = journal.load()
     n = len(program.steps)
-    same_plan = state is not None and state.plan_sha256 == program.plan.sha256
+    identity = program.identity
+    same_plan = state is not None and (state.header.get("job_identity") == identity
+                                       or state.plan_sha256 == program.plan.sha256)
     if state is not None and not state.done and not restart and not same_plan:
         raise JournalError(f"journal {journal.path} holds an unfinished job of another plan "
                            f"(sha256 {state.plan_sha256[:12]}...); finish that plan or pass "
@@ -229,7 +285,7 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
     last_acked = state.last_acked if resume and state is not None else -1
     job_started = resume
     stats = LinkStats()
-    session = _Session(open_port, port_name, clock, t, rng, stats)
+    session = _Session(open_port, port_name, clock, t, rng, stats, secret, require_auth)
 
     def fate() -> str:
         return _saved(journal.path, program, last_acked) if job_started else NOTHING_SENT
@@ -256,25 +312,25 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
             job = state.job
             if hello.job == job:
                 next_ord = hello.last + 1
-            elif hello.job is None and state.last_acked < 0:
-                link.transact([f"JOB {job} {program.plan.sha256[:12]} {n}"])
+            elif hello.job is None and state.last_acked < 0 and hello.wire == "new":
+                link.transact([f"JOB {job} {identity[:12]} {n}"])
                 next_ord = 0
             else:
-                raise FirmwareError(f"the robot runs job {hello.job}, not this plan's job "
-                                    f"{job} (journal {journal.path}); pass --restart to start "
-                                    "over with a new wire")
+                raise FirmwareError(f"the robot has {_job_text(hello.job)}, not this plan's "
+                                    f"job {job} (journal {journal.path}): another job or a new "
+                                    "wire replaced it. If the wire of this job is still in the "
+                                    "robot, remove it; load a new wire and pass --restart")
             say(f"resuming job {job} after {describe_step(program, next_ord - 1)}")
         else:
-            if hello.job is not None and hello.state == "ready" and not restart:
-                raise FirmwareError(
-                    f"the robot reports an unfinished job {hello.job} (last step "
-                    f"{hello.last} of {hello.n_steps}); if a new wire is loaded pass --restart")
+            _check_fresh_wire(hello, restart)
             job = _hex_id(rng)
-            journal.start(plan_sha256=program.plan.sha256,
+            journal.start(plan_sha256=program.plan.sha256, job_identity=identity,
                           profile_sha256=program.profile.sha256, job=job,
                           boot_id=hello.boot_id, port=port_name, n_steps=n)
             job_started = True
-            link.transact([f"JOB {job} {program.plan.sha256[:12]} {n}"])
+            if restart:  # the user's word that a new wire is loaded: tell the firmware
+                link.transact(["NEWWIRE"])
+            link.transact([f"JOB {job} {identity[:12]} {n}"])
             next_ord = 0
         report = SendReport(job=job, boot_id=hello.boot_id, first_ordinal=next_ord,
                             resumed=resume, stats=stats)
@@ -285,12 +341,17 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
             if progress is not None:
                 progress(ordinal)
 
-        _stream(program, session, link, hello, report, journal, confirm, tracked, say)
+        stream_steps(program, session, link, hello, report, journal, confirm, tracked, say)
         journal.finish()
         report.completed = True
         return report
     except _NoAnswerError as exc:  # reconnecting during the job failed
         raise LinkError(f"{exc}; {fate()}") from None
+    except StepTimeoutError as exc:
+        raise StepTimeoutError(f"{exc}: check the robot (if it still moves: plan-tip send "
+                               f"--estop --port {port_name}); {fate()}") from None
+    except RobotBusyError as exc:
+        raise RobotBusyError(f"{exc}; {fate()}") from None
     except ConnectionLostError as exc:
         # lost outside the streaming loop (during JOB or SET): the job stays resumable
         raise LinkError(f"lost the robot at {port_name} ({exc}); {fate()}") from None
@@ -304,13 +365,60 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
         session.drop()
 
 
-def _stream(program: Program, session: _Session, link: Link, hello: Hello,
-            report: SendReport, journal: Journal,
-            confirm: Callable[[Step, bool], bool] | None,
-            progress: Callable[[int], None] | None, say: Callable[[str], None]) -> None:
-    n = len(program.steps)
+def _confirm_keeping_session(link: Link, confirm: Callable[[Step, bool], bool], step: Step,
+                             resumed: bool, interval_s: float) -> bool:
+    """Ask ``confirm`` while keeping the session alive (``LAST`` every ``interval_s``), so
+    that the firmware does not give an idle session to another host while a person reads
+    the question. Ctrl-C arrives in this (the main) thread."""
+    answer: list[bool] = []
+    failure: list[BaseException] = []
+
+    def ask() -> None:
+        try:
+            answer.append(bool(confirm(step, resumed)))
+        except BaseException as exc:  # handed to the caller's thread below
+            failure.append(exc)
+
+    worker = threading.Thread(target=ask, name="tipplan-confirm", daemon=True)
+    worker.start()
+    while True:
+        worker.join(interval_s)
+        if not worker.is_alive():
+            break
+        link.keepalive()
+    if failure:
+        raise failure[0]
+    return answer[0]
+
+
+def step_deadline_s(step: Step, timeouts: LinkTimeouts) -> float:
+    """The host's overall deadline for ``step``, s: its estimated duration times
+    ``step_deadline_factor``, and at least ``frame_deadline_s``."""
+    return max(timeouts.frame_deadline_s, timeouts.step_deadline_factor * step.duration_s)
+
+
+def stream_steps(program: Program, session: _Session, link: Link, hello: Hello,
+                 report: SendReport, journal: Journal,
+                 confirm: Callable[[Step, bool], bool] | None,
+                 progress: Callable[[int], None] | None, say: Callable[[str], None],
+                 stop_after: int | None = None, start: int | None = None) -> int:
+    """Stream ``program``'s steps from ``report.first_ordinal`` on the connected session.
+
+    The reusable core of :func:`send_program`: reconnects after a lost connection and
+    continues after the firmware's ``last`` (never resending an executed step), checks
+    the boot id, journals every confirmed step, asks ``confirm`` before the first pinch
+    and applies each step's overall deadline. ``start``: the first ordinal to send
+    (default ``report.first_ordinal``); ``stop_after``: return once that ordinal is
+    confirmed (a closed-loop sender streams segment by segment, then continues with
+    ``start`` = the returned value on ``session.link``).
+
+    Returns
+    -------
+    int, the next ordinal to send (``len(program.steps)`` when the job is complete)
+    """
+    n = len(program.steps) if stop_after is None else stop_after + 1
     settings = "SET " + " ".join(f"{k}={v}" for k, v in program.settings.items())
-    next_ord = report.first_ordinal
+    next_ord = report.first_ordinal if start is None else start
     confirmed = confirm is None
     link.transact([settings])
     while next_ord < n:
@@ -319,7 +427,8 @@ def _stream(program: Program, session: _Session, link: Link, hello: Hello,
             first_pinch = next((s.ordinal for s in program.steps[next_ord:] if s.is_pinch), n)
             end = first_pinch if first_pinch > next_ord else n
             if first_pinch == next_ord:
-                if not confirm(program.steps[next_ord], report.resumed):
+                if not _confirm_keeping_session(link, confirm, program.steps[next_ord],
+                                                report.resumed, session.t.keepalive_s):
                     raise SendCancelledError(f"stopped before {describe_step(program, next_ord)} "
                                         "at the user's request; run again to resume")
                 confirmed = True
@@ -336,8 +445,11 @@ def _stream(program: Program, session: _Session, link: Link, hello: Hello,
             if progress is not None:
                 progress(ordinal)
 
+        run = program.steps[start:end]
         try:
-            link.transact([step_body(s) for s in program.steps[start:end]], acked)
+            link.transact([step_body(s) for s in run], acked,
+                          deadlines_s=[step_deadline_s(s, session.t) for s in run],
+                          describe=lambda i, run=run: describe_step(program, run[i].ordinal))
         except ConnectionLostError as exc:
             say(f"connection lost ({exc}); reconnecting")
             report.reconnects += 1
@@ -346,8 +458,9 @@ def _stream(program: Program, session: _Session, link: Link, hello: Hello,
                 raise _reboot_error(program, journal.path, hello.boot_id, new.boot_id,
                                     next_ord - 1) from None
             if new.job != report.job:
-                raise FirmwareError(f"after reconnecting the robot runs job {new.job}, not "
-                                    f"{report.job}; stopping") from None
+                raise FirmwareError(f"after reconnecting the robot has {_job_text(new.job)}, "
+                                    f"not job {report.job} (another host gave it a new wire?); "
+                                    "stopping: inspect the wire") from None
             if new.last < next_ord - 1:
                 raise ProtocolError(f"after reconnecting the robot reports last step "
                                     f"{new.last}, but it had confirmed {next_ord - 1}") from None
@@ -361,3 +474,4 @@ def _stream(program: Program, session: _Session, link: Link, hello: Hello,
         except FirmwareRebootedError as exc:
             raise _reboot_error(program, journal.path, hello.boot_id, exc.boot_id,
                                 next_ord - 1) from None
+    return next_ord

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import serial
 
+from ._auth import SECRET_ENV, SECRET_FILE_ENV, AuthError, is_loopback
 from ._clock import ManualClock
 from ._errors import RobotError
 from ._firmware_sim import VirtualFirmware
@@ -233,63 +234,96 @@ class MemoryPort:
 
 # -- real transports for ``plan-tip firmware-sim`` ---------------------------------------
 
-def _pump_fd_pair(fw: VirtualFirmware, injector: FaultInjector, recv: Callable[[], bytes],
-                  send: Callable[[bytes], None], readable: Callable[[], bool],
-                  stop: threading.Event, cut_on_reboot: bool) -> str:
-    """Shuttle bytes until the peer leaves ('eof'), a fault cuts ('cut') or ``stop``."""
-    while not stop.is_set():
-        if readable():
-            data = recv()
-            if not data:
-                return "eof"
-            fw.receive(injector.mangle(data))
-            if injector.after_receive(cut_on_reboot):
-                return "cut"
-        out = fw.poll()
-        if out:
-            send(injector.mangle(out))
-    return "stop"
+MAX_TCP_CLIENTS = 8
+_MAX_UNSENT = 64 * 1024  # bytes queued for a client that does not read; beyond: dropped
 
 
 def serve_tcp(fw: VirtualFirmware, host: str, port: int, *,
               injector: FaultInjector | None = None, stop: threading.Event | None = None,
               on_ready: Callable[[str], None] | None = None,
-              until: Callable[[], bool] | None = None) -> None:
-    """Serve the firmware on TCP, one client at a time, until ``stop`` or ``until()``.
+              until: Callable[[], bool] | None = None,
+              max_clients: int = MAX_TCP_CLIENTS) -> None:
+    """Serve the firmware on TCP until ``stop`` or ``until()``.
 
-    ``on_ready`` gets the URL to connect to (``socket://HOST:PORT``); ``injector``
-    (built for ``fw``) applies faults and counts them.
+    Up to ``max_clients`` clients are connected at once, each a firmware connection of
+    its own: an idle or silent client never blocks another (the firmware decides who
+    owns the session; docs/protocol.md section 3). A client that failed authentication
+    or does not read its replies is disconnected. ``on_ready`` gets the URL to connect
+    to (``socket://HOST:PORT``); ``injector`` (built for ``fw``) applies faults.
+
+    Raises
+    ------
+    AuthError
+        ``host`` is not a loopback address and the firmware has no shared secret.
+    OSError
+        The address cannot be bound.
     """
+    if not is_loopback(host) and fw.secret is None:
+        raise AuthError(f"refusing to listen on {host or 'every interface'}:{port} without a "
+                        f"shared secret: any machine that reaches it could command bends; "
+                        f"set {SECRET_FILE_ENV} (a file holding the secret) or {SECRET_ENV}, "
+                        "or listen on 127.0.0.1")
     stop = stop or threading.Event()
     injector = injector or FaultInjector(FaultSpec(), np.random.default_rng(), fw)
+    clients: dict[socket.socket, tuple[int, bytearray]] = {}
+
+    def drop(c: socket.socket) -> None:
+        cid, _ = clients.pop(c)
+        fw.close_connection(cid)
+        with contextlib.suppress(OSError):
+            c.close()
+
+    def flush(c: socket.socket) -> bool:
+        """Send what is queued for ``c``; False if the client must be dropped."""
+        cid, unsent = clients[c]
+        unsent += injector.mangle(fw.poll(cid))
+        if unsent:
+            try:
+                n = c.send(unsent)
+            except BlockingIOError:
+                n = 0
+            except OSError:
+                return False
+            del unsent[:n]
+        return len(unsent) <= _MAX_UNSENT and not fw.connection_failed(cid)
+
     with socket.create_server((host, port)) as srv:
-        srv.settimeout(0.1)
+        srv.setblocking(False)
         h, p = srv.getsockname()[:2]
         if on_ready is not None:
             on_ready(f"socket://{h}:{p}")
-        while not stop.is_set() and not (until is not None and until()):
-            try:
-                conn, _ = srv.accept()
-            except TimeoutError:
-                continue
-            with conn:
-                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                fw.new_connection()
-
-                def recv(c: socket.socket = conn) -> bytes:
+        try:
+            while not stop.is_set() and not (until is not None and until()):
+                readable = select.select([srv, *clients], [], [], 0.005)[0]
+                for s in readable:
+                    if s is srv:
+                        with contextlib.suppress(BlockingIOError, OSError):
+                            conn, _ = srv.accept()
+                            if len(clients) >= max_clients:
+                                conn.close()  # full: refuse rather than queue silently
+                                continue
+                            conn.setblocking(False)
+                            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                            clients[conn] = (fw.open_connection(), bytearray())
+                        continue
                     try:
-                        return c.recv(4096)
+                        data = s.recv(4096)
+                    except (BlockingIOError, InterruptedError):
+                        continue
                     except OSError:
-                        return b""
-
-                def send(data: bytes, c: socket.socket = conn) -> None:
-                    with contextlib.suppress(OSError):
-                        c.sendall(data)
-
-                def readable(c: socket.socket = conn) -> bool:
-                    return bool(select.select([c], [], [], 0.005)[0])
-
-                _pump_fd_pair(fw, injector, recv, send, readable, stop, True)
+                        data = b""
+                    if not data:
+                        drop(s)
+                        continue
+                    fw.receive(injector.mangle(data), clients[s][0])
+                    if injector.after_receive(True):
+                        drop(s)
+                for c in list(clients):
+                    if not flush(c):
+                        drop(c)
+        finally:
+            for c in list(clients):
+                drop(c)
 
 
 def open_pty() -> tuple[int, int, str]:
@@ -317,6 +351,9 @@ def serve_pty(fw: VirtualFirmware, master_fd: int, *, injector: FaultInjector | 
     injector = injector or FaultInjector(FaultSpec(), np.random.default_rng(), fw)
     fw.new_connection()
     while not stop.is_set() and not (until is not None and until()):
+        if fw.connection_failed(0):  # a wrong secret: one guess per second on a line
+            stop.wait(1.0)
+            fw.new_connection()
         if select.select([master_fd], [], [], 0.005)[0]:
             try:
                 data = os.read(master_fd, 4096)

@@ -100,10 +100,10 @@ def test_unreachable_port_is_not_retried(build, tmp_path):
 
     def refused():
         calls.append(clock.now())
-        raise PortOpenError("socket://x:1", "connection refused", "is it running?")
+        raise PortOpenError("socket://127.0.0.1:1", "connection refused", "is it running?")
 
     with pytest.raises(PortOpenError, match="nothing was sent") as info:
-        send_program(prog, refused, tmp_path / "p.journal", port_name="socket://x:1",
+        send_program(prog, refused, tmp_path / "p.journal", port_name="socket://127.0.0.1:1",
                      clock=clock)
     assert len(calls) == 1 and clock.now() == calls[0]  # one attempt, no waiting
     assert info.value.reason == "connection refused"

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +27,7 @@ from robot import (
     serve_pty,
     serve_tcp,
 )
+from robot._auth import SECRET_ENV, SECRET_FILE_ENV, load_secret
 
 NAME = "firmware-sim"
 HELP = "run the virtual robot (firmware protocol + simulated wire) on TCP or a pty"
@@ -64,6 +67,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write every applied pinch and the wire shapes as JSON on exit")
     p.add_argument("--once", action="store_true",
                    help="exit after one job has completed (and, on TCP, the host left)")
+    p.add_argument("--secret-file", type=Path, metavar="FILE",
+                   help=f"file holding the shared secret hosts must prove (default "
+                        f"${SECRET_FILE_ENV}, else ${SECRET_ENV}); required to listen on an "
+                        "address other than loopback")
 
 
 def parse_noise(text: str) -> ExecutionNoise:
@@ -125,8 +132,15 @@ class _HaltNotice:
         return self.once and state == "done"
 
 
+def _terminate(signum: int, frame: Any) -> None:
+    """SIGTERM (kill, systemd, a test harness) stops the robot like Ctrl-C does, so the
+    --record file is still written."""
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
+    secret = load_secret(args.secret_file)
     noise = parse_noise(args.noise)
     faults = FaultSpec.parse(args.faults)
     if not math.isfinite(args.time_scale) or args.time_scale < 0:
@@ -137,20 +151,24 @@ def run(args: argparse.Namespace) -> int:
     seeds = np.random.SeedSequence(args.seed).spawn(3)
     hw = VirtualBenchHardware(profile, noise, np.random.default_rng(seeds[0]), theta)
     fw = VirtualFirmware(hw, rng=np.random.default_rng(seeds[1]),
-                         settings=FirmwareSettings(time_scale=args.time_scale))
+                         settings=FirmwareSettings(time_scale=args.time_scale), secret=secret)
     until = _HaltNotice(fw, once=args.once)
     injector = FaultInjector(faults, np.random.default_rng(seeds[2]), fw)
+    auth = "hosts must prove the shared secret" if secret is not None else "no secret"
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main else None
     try:
         if args.pty:
             master, _slave, path = open_pty()  # the slave stays open: the pty survives
-            print(f"virtual robot on pty {path} (boot id {fw.boot_id}); "
+            print(f"virtual robot on pty {path} (boot id {fw.boot_id}, {auth}); "
                   f"connect with --port {path}", flush=True)
             serve_pty(fw, master, injector=injector, until=until)
         else:
             host, port = _parse_listen(args.listen)
 
             def ready(url: str) -> None:
-                print(f"virtual robot listening on {url} (boot id {fw.boot_id})", flush=True)
+                print(f"virtual robot listening on {url} (boot id {fw.boot_id}, {auth})",
+                      flush=True)
 
             try:
                 serve_tcp(fw, host, port, injector=injector, on_ready=ready, until=until)
@@ -159,6 +177,9 @@ def run(args: argparse.Namespace) -> int:
                                  ) from None
     except KeyboardInterrupt:
         print("virtual robot stopped", file=sys.stderr)
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
     if args.record is not None:
         record = record_of(hw, fw, dict(injector.counts), args)
         write_atomic(args.record, json.dumps(record, indent=1) + "\n")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from robot import (
     read_plan,
     send_program,
 )
+from robot._auth import SECRET_ENV, SECRET_FILE_ENV, load_secret
 from robot._link import DEFAULT_BAUD, RESTART_HINT, PortOpenError
 
 NAME = "send"
@@ -49,6 +51,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "unfinished or a completed job of this plan")
     p.add_argument("--estop", action="store_true",
                    help="only send the emergency stop line to --port and exit")
+    p.add_argument("--secret-file", type=Path, metavar="FILE",
+                   help=f"file holding the robot's shared secret (default ${SECRET_FILE_ENV}, "
+                        f"else ${SECRET_ENV}); needed for socket:// to another machine and "
+                        "for a robot that asks for it")
 
 
 def _summary(program: Program) -> str:
@@ -76,16 +82,30 @@ def _ask(step: Step, resumed: bool) -> bool:
     return answer in ("y", "yes")
 
 
-def _estop(url: str, baud: int) -> int:
+def _estop(url: str, baud: int, secret: bytes | None) -> int:
     try:
         port = open_port(url, baud)
     except PortOpenError as exc:
         raise PortOpenError(exc.url, exc.reason, f"{exc.hint} the emergency stop was NOT "
                             "sent: use the robot's stop button or power switch") from None
-    link = Link(port)
-    link.send_estop()
+    link = Link(port, secret=secret)
+    link.send_estop()  # at once: an open robot acts on it before any handshake
+    note = ""
+    if secret is not None:
+        # a robot with a secret ignores it from an unauthenticated connection: log in
+        # (another host may own the session; authentication is enough) and stop again
+        from robot._errors import RobotBusyError
+
+        try:
+            link.hello(f"{int.from_bytes(os.urandom(4), 'big'):08x}")
+        except RobotBusyError:
+            pass
+        except RobotError as exc:
+            note = f" (authentication failed: {exc}; if the robot still moves, use its stop " \
+                   "button or power switch)"
+        link.send_estop()
     link.close()
-    print(f"emergency stop sent to {url}; the robot refuses every job until you "
+    print(f"emergency stop sent to {url}{note}; the robot refuses every job until you "
           f"{RESTART_HINT}")
     return 0
 
@@ -94,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     if args.estop:
         if not args.port:
             raise RobotError("--estop needs --port URL")
-        return _estop(args.port, args.baud)
+        return _estop(args.port, args.baud, load_secret(getattr(args, "secret_file", None)))
     if args.plan is None:
         raise RobotError("give the plan file: plan-tip send plan.json --port URL")
     profile = load_profile(args.profile)
@@ -139,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         report = send_program(program, lambda: open_port(args.port, args.baud), journal,
                               port_name=args.port, confirm=None if args.yes else _ask,
-                              progress=progress, log=log, restart=args.restart)
+                              progress=progress, log=log, restart=args.restart,
+                              secret=load_secret(getattr(args, "secret_file", None)))
     finally:
         if bar is not None:
             bar.close()
