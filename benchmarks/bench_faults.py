@@ -48,7 +48,8 @@ KINDS = ("dropped_bytes", "duplicated_bytes", "corrupted_bytes", "cut_connection
 
 def _program(profile, commands: plancore.CommandSequence) -> Program:
     cal = profile.calibration()
-    doc = seal({"wire": plancore.Wire(tip_length_mm=max(20.0, 2.0 * commands.n),
+    tip_mm = max(20.0, 2.0 * commands.n, sum(commands.feeds_mm))  # holds every feed
+    doc = seal({"wire": plancore.Wire(tip_length_mm=tip_mm,
                                       n_segments=commands.n).to_dict(),
                 "calibration": cal.to_dict(), "limits": profile.hardware_limits().to_dict(),
                 "commands": commands.to_dict()})

@@ -48,6 +48,8 @@ def check_finite_scalar(
         f"a finite number in {lo_br}{'-inf' if low is None else low}, "
         f"{'inf' if high is None else high}{hi_br}"
     )
+    if isinstance(value, (str, bytes, bool)):  # "3" or true in a file is not a number
+        raise fail(field, value, allowed + " (a number, not text or true/false)")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -64,8 +66,8 @@ def check_finite_scalar(
 def check_int(field: str, value: int, *, low: int | None = None, high: int | None = None) -> int:
     """Return ``value`` as int if it is an integer inside [low, high]."""
     allowed = f"an integer in [{'-inf' if low is None else low}, {'inf' if high is None else high}]"
-    if isinstance(value, bool):
-        raise fail(field, value, allowed)
+    if isinstance(value, (str, bytes, bool)):  # "3" or true in a file is not a number
+        raise fail(field, value, allowed + " (a number, not text or true/false)")
     try:
         as_float = float(value)
     except (TypeError, ValueError):

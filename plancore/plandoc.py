@@ -33,6 +33,10 @@ CHECKSUM_FIELD = "sha256"
 REQUIRED_FIELDS = ("format", "version", "wire", "calibration", "limits", "commands")
 
 
+_TOO_DEEP = ("plan: JSON nested too deeply to be a plan (a plan is a few levels deep); "
+             "is this the right file? Re-plan or re-export it")
+
+
 class PlanFormatError(TipplanError, ValueError):
     """A plan document is malformed, of an unknown version, or fails its checksum."""
 
@@ -45,6 +49,8 @@ def canonical_bytes(document: dict[str, Any]) -> bytes:
                           allow_nan=False)
     except ValueError as exc:
         raise PlanFormatError(f"plan document is not valid JSON data: {exc}") from None
+    except RecursionError:
+        raise PlanFormatError(_TOO_DEEP) from None
     return text.encode("utf-8")
 
 
@@ -104,4 +110,6 @@ def loads_plan(text: str | bytes) -> dict[str, Any]:
         doc = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise PlanFormatError(f"plan: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise PlanFormatError(_TOO_DEEP) from None
     return verify(doc)

@@ -301,13 +301,22 @@ class CommandSequence:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CommandSequence:
+        if not isinstance(d, dict):
+            raise InvalidValueError(f"commands: expected a JSON object, got {type(d).__name__}")
         missing = {"rolls_rad", "counts", "feeds_mm"} - set(d)
         if missing:
             raise InvalidValueError(f"commands: missing field(s) {sorted(missing)}")
+        for key in ("rolls_rad", "counts", "feeds_mm"):
+            if not isinstance(d[key], list | tuple):
+                raise InvalidValueError(f"commands.{key}: expected a JSON array of numbers, "
+                                        f"got {type(d[key]).__name__}")
         return cls(tuple(d["rolls_rad"]), tuple(d["counts"]), tuple(d["feeds_mm"]))
 
 
 def _float_tuple(field_name: str, values: Any) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes)) or any(
+            isinstance(v, (str, bytes, bool)) for v in np.ravel(np.asarray(values, dtype=object))):
+        raise fail(field_name, values, "a sequence of finite numbers (not text)")
     try:
         seq = list(np.asarray(values, dtype=float).reshape(-1))
     except (TypeError, ValueError):

@@ -289,6 +289,16 @@ def compile_plan(plan: CheckedPlan, profile: RobotProfile) -> Program:
                         f"(vi) segment {k}: close Carriage, feed delta_{k + 1} = "
                         f"{feed_steps[i + 1] / spm:.4f} mm"))
 
+    half_step = 0.5 * step_rad + 1e-9
+    for i, err in enumerate(roll_err):
+        if step_rad > 0 and abs(err) > half_step:  # float precision lost (a huge roll)
+            raise RobotError(f"plan refused: segment {i + 1}'s roll cannot be executed to "
+                             f"within half a nozzle step (off by {math.degrees(err):.3f} deg); "
+                             "re-plan it")
+    max_steps = profile.max_job_steps
+    if len(raw) > max_steps:
+        raise RobotError(f"plan refused: the job has {len(raw)} steps, more than the "
+                         f"{max_steps} of profile {profile.name!r} ([limits] max_job_steps)")
     settings = firmware_settings(profile)
     state = initial_positions(profile)
     steps = []
@@ -297,6 +307,11 @@ def compile_plan(plan: CheckedPlan, profile: RobotProfile) -> Program:
         steps.append(Step(ordinal, sid, tuple(moves), meaning,
                           physical=tuple(describe_move(mv, profile) for mv in moves),
                           duration_s=duration))
+    total_s = sum(s.duration_s for s in steps)
+    if total_s > 60.0 * profile.max_job_minutes:
+        raise RobotError(f"plan refused: the job would take about {total_s / 60:.0f} min, "
+                         f"more than the {profile.max_job_minutes:g} min of profile "
+                         f"{profile.name!r} ([limits] max_job_minutes)")
     return Program(plan=plan, profile=profile, steps=tuple(steps), settings=settings,
                    nozzle_positions=tuple(positions),
                    roll_executed_rad=tuple(p * step_rad for p in positions),

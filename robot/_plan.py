@@ -7,7 +7,14 @@ Refusals, each with a message naming the reason and the fix:
   than the loaded profile's pinch levels: overridable with ``force=True`` (``--force``),
   which turns the refusal into a warning;
 - the commands are outside what the loaded profile can execute (pinch count, feed
-  range): never overridable, the hardware cannot do it.
+  range): never overridable, the hardware cannot do it;
+- the plan as a whole does not fit its wire or the robot: a segment count other than
+  the wire's, feeds adding up to more than the shapeable tip, a roll beyond
+  :data:`MAX_ABS_ROLL_TURNS` turns (float precision would then decide the executed
+  angle), and, after compiling, more steps or a longer job than the profile allows
+  (``robot.compile_plan``): never overridable;
+- the plan's own fit check says the tip penetrates the vessel wall: overridable with
+  ``force`` (``penetration_ok=True`` for a caller that reports it itself).
 
 Unknown extra fields of the plan are kept untouched (they are covered by its checksum).
 """
@@ -26,6 +33,7 @@ from ._errors import PlanRefusedError
 from ._profile import PinchLevel, RobotProfile
 
 _REL_TOL = 1e-9
+MAX_ABS_ROLL_TURNS = 32  # |phi_k| <= 32 turns; a helix of 45 deg steps over 40 segments is 5
 
 
 @dataclass(frozen=True)
@@ -66,15 +74,23 @@ def read_plan(path: str | Path) -> dict[str, Any]:
 
 
 def check_plan(document: dict[str, Any], profile: RobotProfile, *,
-               force: bool = False) -> CheckedPlan:
+               force: bool = False, penetration_ok: bool = False) -> CheckedPlan:
     """Verify ``document`` and check it against ``profile``.
+
+    Parameters
+    ----------
+    force : accept another profile or calibration and a penetrating fit check, as
+        warnings
+    penetration_ok : do not refuse a plan whose fit check penetrates the wall (the
+        planning pipeline, which reports it itself)
 
     Raises
     ------
     plancore.PlanFormatError
         Bad structure, version or checksum.
     PlanRefusedError
-        Another profile or calibration (unless ``force``), or commands outside limits.
+        Another profile or calibration or a penetrating tip (unless ``force``), or
+        commands outside the limits or not fitting the wire.
     """
     verify(document)
     try:
@@ -83,13 +99,20 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
         limits = HardwareLimits.from_dict(document["limits"])
         commands = CommandSequence.from_dict(document["commands"])
     except (ValueError, TypeError) as exc:
-        raise PlanRefusedError(f"plan: {exc}") from None
+        raise PlanRefusedError(f"plan refused: {exc}") from None
     mismatches: list[str] = []
     mismatches += _profile_mismatch(document, profile)
     mismatches += _limits_mismatch(limits, profile)
     level, cal_msg = _match_pinch_level(calibration, profile)
     if cal_msg:
         mismatches.append(cal_msg)
+    penetration = None if penetration_ok else _penetration(document)
+    if penetration and not force:
+        raise PlanRefusedError(f"plan refused: {penetration}; nothing was sent. Re-plan "
+                               "(another path, window or tip length), or pass --force to run "
+                               "it anyway")
+    if penetration:
+        mismatches.append(penetration)
     if mismatches and not force:
         raise PlanRefusedError(
             "plan refused: " + "; ".join(mismatches)
@@ -101,9 +124,46 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     except ValueError as exc:
         raise PlanRefusedError(f"plan refused: outside the limits of profile "
                                f"{profile.name!r}: {exc}") from None
+    whole = _whole_plan_refusal(wire, commands)
+    if whole:
+        raise PlanRefusedError(f"plan refused: {whole}; re-plan it (a plan edited by hand "
+                               "and re-sealed is still checked as a whole)")
     return CheckedPlan(document=document, wire=wire, calibration=calibration,
                        limits=limits, commands=commands, pinch_level=level,
                        warnings=tuple(mismatches))
+
+
+def _whole_plan_refusal(wire: Wire, commands: CommandSequence) -> str:
+    """Why the commands as a whole do not fit the plan's wire, or ''."""
+    n = commands.n
+    if n != wire.n_segments:
+        return (f"commands has {n} segment(s) but its wire has wire.n_segments = "
+                f"{wire.n_segments}")
+    total = math.fsum(commands.feeds_mm)
+    if total > wire.tip_length_mm + 1e-6:
+        return (f"commands.feeds_mm add up to {total:.4f} mm, more than the shapeable tip "
+                f"wire.tip_length_mm = {wire.tip_length_mm:g} mm")
+    bound = MAX_ABS_ROLL_TURNS * 2 * math.pi
+    for i, r in enumerate(commands.rolls_rad):
+        if abs(r) > bound:
+            return (f"commands.rolls_rad[{i}] = {r!r} rad (segment {i + 1}) is beyond "
+                    f"+/-{MAX_ABS_ROLL_TURNS} turns ({bound:.2f} rad)")
+    return ""
+
+
+def _penetration(document: dict[str, Any]) -> str | None:
+    """The plan's own fit check, if it says the tip penetrates the wall."""
+    anatomy = document.get("anatomy")
+    fit = anatomy.get("fit_check") if isinstance(anatomy, dict) else None
+    if not isinstance(fit, dict) or fit.get("penetrates_wall") is not True:
+        return None
+    where = ""
+    if isinstance(fit.get("min_clearance_mm"), int | float):
+        where = f" (clearance {fit['min_clearance_mm']:.3f} mm"
+        if isinstance(fit.get("worst_point"), int):
+            where += f" at point {fit['worst_point']} of the planned tip, 0 = base"
+        where += ")"
+    return f"its fit check says the planned tip penetrates the vessel wall{where}"
 
 
 def _profile_mismatch(document: dict[str, Any], profile: RobotProfile) -> list[str]:

@@ -75,8 +75,13 @@ _SPEC: dict[str, dict[str, tuple[Any, float | None, float | None, bool]]] = {
         "max_pinches": (int, 1, 50, True),
         "feed_min_mm": (_NUM, 0.0, None, True),
         "feed_max_mm": (_NUM, 0.0, None, True),
+        # whole-job bounds the robot refuses to exceed (defaults below)
+        "max_job_steps": (int, 1, 100_000, False),
+        "max_job_minutes": (_NUM, 0.1, 10_000.0, False),
     },
 }
+DEFAULT_MAX_JOB_STEPS = 2000
+DEFAULT_MAX_JOB_MINUTES = 120.0
 _LEVEL_SPEC: dict[str, tuple[Any, float | None, float | None, bool]] = {
     "beta_deg": (_NUM, *SERVO_RANGE_DEG, True),
     "theta_per_pinch_deg": (_NUM, 0.0, 180.0, False),
@@ -117,6 +122,16 @@ class RobotProfile:
     @property
     def name(self) -> str:
         return str(self.settings["profile"]["name"])
+
+    @property
+    def max_job_steps(self) -> int:
+        """Most steps one job may have (``[limits] max_job_steps``, default 2000)."""
+        return int(self.settings["limits"].get("max_job_steps", DEFAULT_MAX_JOB_STEPS))
+
+    @property
+    def max_job_minutes(self) -> float:
+        """Longest estimated job, minutes (``[limits] max_job_minutes``, default 120)."""
+        return float(self.settings["limits"].get("max_job_minutes", DEFAULT_MAX_JOB_MINUTES))
 
     @property
     def sha256(self) -> str:

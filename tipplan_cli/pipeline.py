@@ -72,7 +72,7 @@ def _compile(document: dict[str, Any], profile: Any, what_if: bool
     import robot
 
     try:
-        checked = robot.check_plan(document, profile, force=what_if)
+        checked = robot.check_plan(document, profile, force=what_if, penetration_ok=True)
         program = robot.compile_plan(checked, profile)
     except robot.RobotError as exc:
         if not what_if:

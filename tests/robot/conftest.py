@@ -24,7 +24,8 @@ class PlanBuilder:
         """A sealed plan for ``robot_profile`` (its limits and default calibration)."""
         prof = robot_profile or self.profile
         cal = prof.calibration()
-        wire = plancore.Wire(tip_length_mm=max(20.0, 2.0 * commands.n),
+        # a wire whose shapeable tip holds the feeds (send checks the plan as a whole)
+        wire = plancore.Wire(tip_length_mm=max(20.0, 2.0 * commands.n, sum(commands.feeds_mm)),
                              segment_length_mm=2.0, n_segments=commands.n)
         body = {"wire": wire.to_dict(), "calibration": cal.to_dict(),
                 "limits": prof.hardware_limits().to_dict(), "commands": commands.to_dict(),

@@ -192,7 +192,9 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidValueError("--send: the plan was not compiled for this profile "
                                     "(see the warning); nothing was sent")
         if penetrates and not args.force:
-            raise InvalidValueError("--send refused: the planned tip penetrates the vessel "
-                                    "wall; nothing was sent (--force sends it anyway)")
+            # exit 3 as documented for a penetrating plan: written, not sent
+            print("plan-tip plan: error: --send refused: the planned tip penetrates the "
+                  "vessel wall; nothing was sent (--force sends it anyway)", file=sys.stderr)
+            return EXIT_PENETRATES
         return _send(args, files["plan"])
     return EXIT_PENETRATES if penetrates else 0
