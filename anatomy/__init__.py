@@ -29,7 +29,7 @@ from .centerlines import (
 )
 from .mesh import Port, VesselMesh, load_vessel
 from .paths import Landmarks, load_landmarks, parse_path_name
-from .target import FitCheck, TipWindow, fit_check
+from .target import FitCheck, TipWindow, WallDistance, fit_check, lumen_for_target
 
 __all__ = [
     "DEFAULT_PATH",
@@ -50,9 +50,11 @@ __all__ = [
     "TipWindow",
     "UnitsError",
     "VesselMesh",
+    "WallDistance",
     "extract_centerlines",
     "fit_check",
     "load_landmarks",
+    "lumen_for_target",
     "load_vessel",
     "parse_path_name",
     "read_centerlines",

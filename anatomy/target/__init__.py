@@ -2,6 +2,7 @@
 
 from ._fit import FitCheck, clearances, fit_check
 from ._frame import SHAFT_TANGENT_MM, base_frame, shaft_direction, to_base, to_patient
+from ._lumen import WallDistance, lumen_for_target
 from ._window import DEFAULT_INTO_BRANCH_MM, DEFAULT_TIP_LENGTH_MM, TipWindow, tip_window
 
 __all__ = [
@@ -10,9 +11,11 @@ __all__ = [
     "SHAFT_TANGENT_MM",
     "FitCheck",
     "TipWindow",
+    "WallDistance",
     "base_frame",
     "clearances",
     "fit_check",
+    "lumen_for_target",
     "shaft_direction",
     "tip_window",
     "to_base",

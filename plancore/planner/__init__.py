@@ -9,6 +9,7 @@ reported separately. Units: mm and rad. See ``Planner.plan`` and ``plan_tip``.
 from ._align import Alignment, kabsch
 from ._exact import EXACT_MAX_SEGMENTS
 from ._lra import lra_commands, lra_conversion
+from ._lumen import Lumen, LumenModel, LumenPenalty
 from ._nlp import NlpOptions
 from ._planner import ALIGN_MODES, Planner, PlannerOptions, plan_tip
 from ._result import PlanResult, SolverStats
@@ -18,6 +19,9 @@ __all__ = [
     "ALIGN_MODES",
     "EXACT_MAX_SEGMENTS",
     "Alignment",
+    "Lumen",
+    "LumenModel",
+    "LumenPenalty",
     "NlpOptions",
     "PlanResult",
     "Planner",

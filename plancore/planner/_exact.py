@@ -92,7 +92,8 @@ def exact_search(problem: Problem, relaxed_rolls: np.ndarray, rng: np.random.Gen
         noise[:, 0] = 0.0
         rolls0 = (relaxed_rolls[None, None, :] + noise).reshape(c * starts, n)
         out = polish_rolls(problem.kernels, counts, rolls0, problem.theta, problem.feeds,
-                           problem.target, max_iter=phase1_iter, rtol=1e-6)
+                           problem.target, max_iter=phase1_iter, rtol=1e-6,
+                           lumen=problem.lumen)
         cost = out.cost.reshape(c, starts)
         pick = np.argmin(cost, axis=1)
         best_cost[start:start + c] = cost[np.arange(c), pick]
@@ -106,7 +107,7 @@ def exact_search(problem: Problem, relaxed_rolls: np.ndarray, rng: np.random.Gen
     # converge the phase-1 rolls too (deep_polish keeps the better of the two)
     out = polish_rolls(problem.kernels, np.array([t.counts for t in top], dtype=float),
                        np.array([t.rolls for t in top]), problem.theta, problem.feeds,
-                       problem.target, max_iter=60, rtol=1e-14)
+                       problem.target, max_iter=60, rtol=1e-14, lumen=problem.lumen)
     final = [Candidate(t.counts, out.x[i], float(out.cost[i])) if out.cost[i] < t.cost
              else t for i, t in enumerate(top)]
     best = min(final, key=lambda cand: cand.cost)

@@ -21,6 +21,7 @@ zero whenever the target's base sits at the origin, as in ``align="base"``).
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -144,9 +145,12 @@ class Kernels:
         return jac.transpose(0, 2, 3, 1)
 
     def residual_jacobian(self, phi: np.ndarray, m: np.ndarray, theta: float,
-                          feeds: np.ndarray, target: np.ndarray
+                          feeds: np.ndarray, target: np.ndarray, lumen: Any = None
                           ) -> tuple[np.ndarray, np.ndarray]:
         """Residuals ``(P - W) / sqrt(n)`` and their Jacobian in the rolls.
+
+        With ``lumen`` (a :class:`._lumen.LumenPenalty`) its penalty residuals are
+        appended after the point residuals.
 
         Parameters
         ----------
@@ -163,15 +167,25 @@ class Kernels:
         pts = self.points(phi, m, theta, feeds)
         scale = 1.0 / np.sqrt(self.n)
         r = (pts - np.asarray(target)[None]).reshape(pts.shape[0], -1) * scale
-        jac = self.roll_jacobian(pts, feeds).reshape(pts.shape[0], -1, self.n) * scale
+        d_pts = self.roll_jacobian(pts, feeds)
+        jac = d_pts.reshape(pts.shape[0], -1, self.n) * scale
+        if lumen is not None:
+            rl, jl = lumen.residual_jacobian(pts, d_pts)
+            r, jac = np.concatenate([r, rl], axis=1), np.concatenate([jac, jl], axis=1)
         return r, jac
 
     def cost(self, phi: np.ndarray, m: np.ndarray, theta: float, feeds: np.ndarray,
-             target: np.ndarray) -> np.ndarray:
-        """Mean squared point deviation, mm^2, of each instance; (K, n) -> (K,)."""
+             target: np.ndarray, lumen: Any = None) -> np.ndarray:
+        """Mean squared point deviation, mm^2, of each instance; (K, n) -> (K,).
+
+        With ``lumen`` (a :class:`._lumen.LumenPenalty`) its penalty is added.
+        """
         pts = self.points(phi, m, theta, feeds)
         d = pts - np.asarray(target)[None]
-        return np.einsum("kij,kij->k", d, d) / self.n
+        out = np.einsum("kij,kij->k", d, d) / self.n
+        if lumen is not None:
+            out = out + lumen.cost(pts)
+        return out
 
 
 @functools.lru_cache(maxsize=32)

@@ -33,9 +33,11 @@ from ..kinematics import (
 from ..metrics import ShapeErrors
 from ..types import Calibration, CommandSequence, HardwareLimits, Wire
 from ._align import Alignment, kabsch, rz
+from ._constrained import constrained_relax, lumen_report, refine_counts
 from ._exact import EXACT_MAX_SEGMENTS, exact_search
 from ._kernels import kernels_for
 from ._lra import lra_bend_vectors
+from ._lumen import FEASIBILITY_TOLERANCE_MM, Lumen, LumenPenalty
 from ._nlp import NlpOptions, RelaxedSolution, relaxed_nlp
 from ._polish import polish_rolls
 from ._result import PlanResult, SolverStats
@@ -56,6 +58,8 @@ from ._target import PreparedTarget, prepare_target, rotation_to_z
 ALIGN_MODES = ("base", "rigid")
 # a relaxed start this good (mm^2, RMS 1e-9 mm) is an exact fit: skip the other starts
 _EXACT_FIT_COST = 1e-18
+# best count vectors of the search that are re-polished with the lumen penalty
+_LUMEN_CANDIDATES = 6
 
 
 @dataclass(frozen=True)
@@ -168,7 +172,8 @@ class Planner:
              wire: Wire | None = None, align: str = "base",
              shaft_direction: np.ndarray | None = None, joints: bool = False,
              exact: bool = False, rng: np.random.Generator | None = None,
-             provenance: dict[str, Any] | None = None) -> PlanResult:
+             provenance: dict[str, Any] | None = None, lumen: Lumen | None = None,
+             free_feeds: bool = False) -> PlanResult:
         """Plan the commands whose predicted shape is closest to a target.
 
         Parameters
@@ -195,6 +200,14 @@ class Planner:
             plans are reproducible).
         provenance : dict, optional
             Extra JSON data describing the target's source, stored in ``target``.
+        lumen : Lumen, optional
+            The vessel lumen in the target's frame: the whole wire keeps its clearance
+            margin (:mod:`._lumen`), in the NLP and through rounding. The result's
+            ``lumen`` reports the clearance along the wire, the narrowest point, the
+            active constraints and whether the plan is feasible.
+        free_feeds : bool
+            The feeds are NLP variables (each in the hardware range, their sum the
+            target length, put on the stage grid afterwards); False: equal feeds.
 
         Returns
         -------
@@ -213,6 +226,11 @@ class Planner:
                                     "finds the shaft direction itself")
         if wire is not None and not isinstance(wire, Wire):
             raise InvalidValueError("wire: expected a plancore.Wire")
+        if (lumen is not None or free_feeds) and (align != "base" or joints):
+            raise InvalidValueError("lumen and free_feeds: only with align='base' on a "
+                                    "resampled target (not rigid, not joints)")
+        if lumen is not None and not isinstance(lumen, Lumen):
+            raise InvalidValueError("lumen: expected a plancore.planner.Lumen")
         rng = np.random.default_rng(0) if rng is None else rng
         base_wire = Wire() if wire is None else wire
         seg = base_wire.segment_length_mm if segment_length_mm is None else segment_length_mm
@@ -230,7 +248,7 @@ class Planner:
                 f"{(m + 1) ** prep.n:,} count vectors); it runs for n <= "
                 f"{EXACT_MAX_SEGMENTS}: plan a shorter target or leave exact out")
         times: dict[str, float] = {"prepare": time.perf_counter() - t_start}
-        run = _Run(self, prep, rng)
+        run = _Run(self, prep, rng, lumen=lumen, free_feeds=free_feeds)
         result = run.execute(align=align, exact=exact, times=times)
         wire_out = Wire(tip_length_mm=base_wire.tip_length_mm,
                         diameter_mm=base_wire.diameter_mm, segment_length_mm=prep.feed_mm,
@@ -247,7 +265,8 @@ class Planner:
             predicted_points_mm=result["predicted"], target_points_mm=result["target"],
             errors=result["errors"], relaxed_rms_mm=result["relaxed_rms"],
             rounding=result["rounding"], solver=solver, target=target_info,
-            planner=self.options.to_dict(),
+            planner=self.options.to_dict(), lumen=result.get("lumen"),
+            feeds_report=result.get("feeds"),
         )
 
 
@@ -255,7 +274,8 @@ class _Run:
     """One planning run: the state shared by the stages."""
 
     def __init__(self, planner: Planner, prep: PreparedTarget,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, *, lumen: Lumen | None = None,
+                 free_feeds: bool = False) -> None:
         self.opt = planner.options
         self.limits = planner.limits
         self.theta = planner.calibration.theta_per_pinch_rad
@@ -270,6 +290,15 @@ class _Run:
         self.candidates = 0
         self.moves = 0
         self.best_start = 0
+        self.free_feeds = free_feeds
+        # the whole input target in the working frame (free feeds resample it)
+        poly = (prep.input_points_mm - prep.origin_mm) @ prep.rotation.T
+        poly[0] = 0.0
+        self.polyline = poly
+        self.lumen = None if lumen is None else lumen.transformed(prep.rotation,
+                                                                  prep.origin_mm)
+        self.penalty: LumenPenalty | None = None
+        self.pool: list[Candidate] = []
 
     # -------------------------------------------------------------- relaxed stage --
     def _solve(self, u0: np.ndarray, target: np.ndarray) -> RelaxedSolution:
@@ -308,7 +337,8 @@ class _Run:
         return float(prob.cost(rolls, mags)[0])
 
     def _problem(self, target: np.ndarray) -> Problem:
-        return Problem(self.kernels, target, self.feeds, self.theta, self.m)
+        return Problem(self.kernels, target, self.feeds, self.theta, self.m,
+                       lumen=self.penalty)
 
     def relax_rigid(self, x: np.ndarray) -> tuple[RelaxedSolution, float, np.ndarray,
                                                    np.ndarray, np.ndarray]:
@@ -390,16 +420,55 @@ class _Run:
                                         max_moves=opt.max_moves, top=opt.local_search_top,
                                         seen=seen)
                 self.moves += moves
+        self.pool = list(seen.values())
         best = self.refine(problem, min(seen.values(), key=lambda c: c.cost))
         return best, naive_polished, rolls
 
     def refine(self, problem: Problem, cand: Candidate) -> Candidate:
         """Polish one candidate to full precision from its own rolls."""
         out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
-                           self.feeds, problem.target, max_iter=30, rtol=1e-10)
+                           self.feeds, problem.target, max_iter=30, rtol=1e-10,
+                           lumen=problem.lumen)
         if out.cost[0] <= cand.cost:
             return Candidate(cand.counts, out.x[0], float(out.cost[0]))
         return cand
+
+    def keep_inside(self, problem: Problem, cand: Candidate) -> Candidate:
+        """Refresh the lumen model at a candidate's shape and re-polish until the model
+        (now corrected against the wall there) agrees that it keeps the clearance."""
+        model = self.penalty.model
+        for _ in range(3):
+            change = model.refresh(self._points(cand.counts, cand.rolls))
+            out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
+                               self.feeds, problem.target, max_iter=30, rtol=1e-10,
+                               lumen=problem.lumen)
+            cand = Candidate(cand.counts, out.x[0], float(out.cost[0]))
+            if change < FEASIBILITY_TOLERANCE_MM:
+                break
+        return cand
+
+    def refine_feeds(self, problem: Problem, cand: Candidate
+                     ) -> tuple[Candidate, Problem, dict[str, Any]]:
+        """Counts fixed: re-optimise rolls and feeds (and keep the lumen) by the NLP, put
+        the feeds on the grid, polish the rolls there; keep it if it beats ``cand``."""
+        model = None if self.penalty is None else self.penalty.model
+        ref = refine_counts(self, cand.counts, cand.rolls, model)
+        self.count.solves += ref.solves
+        self.count.iterations += ref.iterations
+        old_feeds = self.feeds
+        self.feeds = ref.feeds
+        new_problem = self._problem(ref.target)
+        rolls = bend_vectors_to_commands(ref.solution.u)[0]
+        start = Candidate(cand.counts, rolls, float(new_problem.cost(rolls, cand.counts)[0]))
+        new = self.refine(new_problem, start)
+        if self.penalty is not None:
+            new = self.keep_inside(new_problem, new)
+        if new.cost < cand.cost:
+            return new, new_problem, ref.feeds_info
+        self.feeds = old_feeds
+        if model is not None:  # back to the model at the kept candidate
+            model.refresh(self._points(cand.counts, cand.rolls))
+        return cand, problem, ref.feeds_info
 
     def refit_rigid(self, x: np.ndarray, best: Candidate
                     ) -> tuple[Candidate, np.ndarray, np.ndarray, np.ndarray]:
@@ -423,6 +492,11 @@ class _Run:
                                         trans_n, target_n)
         return cand, target, rot, trans
 
+    def _joint_rms(self, snapped: Any, counts: np.ndarray, target: np.ndarray) -> float:
+        """RMS over the joints (base left out) of a snapped plan, mm, without penalty."""
+        pts = self._points(counts, snapped.rolls + snapped.gamma)
+        return float(np.sqrt(np.mean(np.sum((pts[1:] - target[1:]) ** 2, axis=1))))
+
     def _points(self, counts: np.ndarray, rolls: np.ndarray) -> np.ndarray:
         return forward_points(rolls, np.asarray(counts, dtype=float) * self.theta, self.feeds)
 
@@ -437,11 +511,48 @@ class _Run:
         else:
             relaxed, relaxed_cost, target, rot, trans = self.relax_rigid(x)
         times["relaxed"] = time.perf_counter() - t
+        constrained = None
+        u_relaxed = relaxed.u
+        if self.lumen is not None or (self.free_feeds and relaxed_cost > _EXACT_FIT_COST):
+            t = time.perf_counter()
+            constrained = constrained_relax(self, relaxed.u, free_feeds=self.free_feeds,
+                                            lumen=self.lumen)
+            self.count.solves += constrained.solves
+            self.count.iterations += constrained.iterations
+            self.feeds = constrained.feeds
+            target = x = constrained.target
+            u_relaxed = constrained.solution.u
+            relaxed_cost = constrained.solution.cost
+            if constrained.model is not None:
+                self.penalty = LumenPenalty(constrained.model)
+            times["constrained"] = time.perf_counter() - t
 
         t = time.perf_counter()
+        # the discrete search on the fit alone; then the best few count vectors keep the
+        # lumen (penalised polish), and the best of those by fit + penalty wins
+        penalty, self.penalty = self.penalty, None
         problem = self._problem(target)
-        best, naive_polished, relaxed_rolls = self.round(problem, relaxed.u)
+        best, naive_polished, relaxed_rolls = self.round(problem, u_relaxed)
+        self.penalty = penalty
+        if penalty is not None:
+            problem = self._problem(target)
+            pool = sorted(self.pool, key=lambda c: c.cost)[:_LUMEN_CANDIDATES]
+            if not any(np.array_equal(c.counts, best.counts) for c in pool):
+                pool.insert(0, best)
+            kept = [self.keep_inside(problem, c) for c in pool]
+            best = min(kept, key=lambda c: c.cost)
+            naive_polished = self.keep_inside(problem, naive_polished)
+            # the model was last refreshed at another candidate: back to the winner
+            penalty.model.refresh(self._points(best.counts, best.rolls))
         times["rounding"] = time.perf_counter() - t
+        if constrained is not None:
+            t = time.perf_counter()
+            refined, refined_problem, info = self.refine_feeds(problem, best)
+            if refined is not best:
+                best, problem, target = refined, refined_problem, refined_problem.target
+                naive_polished = best  # the naive plan was planned on other feeds
+                constrained.feeds_info = {**constrained.feeds_info, "after_counts": info}
+            times["refine_feeds"] = time.perf_counter() - t
         rounding: dict[str, Any] = {}
         exact_vectors = 0
         if exact:
@@ -470,9 +581,9 @@ class _Run:
                                free_gauge=opt.free_gauge)
             if alt.cost < snapped.cost:  # guarantee: never worse than naive + polish
                 snapped, counts = alt, naive_polished.counts
-        naive_snap = snap_to_grid(problem, naive_counts(
-            bend_vectors_to_commands(relaxed.u)[1], self.m), relaxed_rolls, step,
-            free_gauge=opt.free_gauge, max_passes=0)
+        naive_c = naive_counts(bend_vectors_to_commands(u_relaxed)[1], self.m)
+        naive_snap = snap_to_grid(problem, naive_c, relaxed_rolls, step,
+                                  free_gauge=opt.free_gauge, max_passes=0)
         naive_pol_snap = snap_to_grid(problem, naive_polished.counts, naive_polished.rolls,
                                       step, free_gauge=opt.free_gauge)
         times["grid"] = time.perf_counter() - t
@@ -490,11 +601,21 @@ class _Run:
                                    np.array(commands.feeds_mm))
         errors = ShapeErrors.from_per_point(
             np.linalg.norm(predicted[1:] - target_plan[1:], axis=1))
+        lumen_out = None
+        if self.lumen is not None:
+            t = time.perf_counter()
+            working = predicted @ turn  # plan frame -> working frame
+            model = self.penalty.model
+            model.refresh(working)
+            lumen_out = lumen_report(self.lumen, model, working, self.feeds, turn,
+                                     constrained.solution.lumen_multipliers)
+            lumen_out["relaxed_violation_mm"] = constrained.solution.slack
+            times["lumen_report"] = time.perf_counter() - t
 
         # lower bound: re-solve the relaxation from the final plan
         t = time.perf_counter()
         lb_cost = min(relaxed_cost, snapped.cost)
-        if relaxed_cost > snapped.cost:  # the starts missed the relaxed optimum: re-solve
+        if relaxed_cost > snapped.cost and constrained is None:  # missed it: re-solve
             u_final = commands_to_bend_vectors(snapped.rolls + gamma, counts)
             again = self._solve(u_final, target)
             lb_cost = min(lb_cost, self._cost_u(again.u, target))
@@ -509,29 +630,34 @@ class _Run:
             alignment = Alignment("rigid", full_rot, full_trans, 0.0,
                                   float(np.linalg.norm(target_plan[0])))
         rounding.update({
-            "naive_rms_mm": _joint_rms(naive_snap, self.n, target),
-            "naive_polished_rms_mm": _joint_rms(naive_pol_snap, self.n, target),
+            "naive_rms_mm": self._joint_rms(naive_snap, naive_c, target),
+            "naive_polished_rms_mm": self._joint_rms(naive_pol_snap, naive_polished.counts,
+                                                     target),
         })
+        objective = snapped.cost
+        if self.penalty is not None:  # the penalty's share, for the report
+            rounding["objective_penalty"] = float(problem.cost(snapped.rolls + gamma,
+                                                               counts)[0]) - float(
+                self.kernels.cost(np.atleast_2d(snapped.rolls + gamma),
+                                  np.atleast_2d(np.asarray(counts, dtype=float)),
+                                  self.theta, self.feeds, target)[0])
+        status = relaxed.status if constrained is None else constrained.solution.status
         solver = {
-            "status": relaxed.status, "iterations": relaxed.iterations,
+            "status": status, "iterations": relaxed.iterations,
             "best_start": self.best_start,
             "nlp_solves": self.count.solves, "nlp_iterations": self.count.iterations,
             "candidates": self.candidates, "local_search_moves": self.moves,
             "exact": exact, "exact_vectors": exact_vectors,
-            "objective_rms_mm": math.sqrt(max(snapped.cost, 0.0)),
+            "objective_rms_mm": math.sqrt(max(objective, 0.0)),
             "stage_times_s": times,
         }
         return {
             "commands": commands, "alignment": alignment, "predicted": predicted,
             "target": target_plan, "errors": errors,
             "relaxed_rms": math.sqrt(max(lb_cost, 0.0)),
-            "rounding": rounding, "solver": solver,
+            "rounding": rounding, "solver": solver, "lumen": lumen_out,
+            "feeds": None if constrained is None else constrained.feeds_info,
         }
-
-
-def _joint_rms(snapped: Any, n: int, target: np.ndarray) -> float:
-    """RMS over the joints (base left out) of a snapped plan, mm (p_(n+1) = 0)."""
-    return math.sqrt(max(snapped.cost - float(np.sum(target[0] ** 2)) / n, 0.0))
 
 
 def plan_tip(target_points_mm: Any, *, calibration: Calibration,
@@ -540,7 +666,8 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
              shaft_direction: np.ndarray | None = None, joints: bool = False,
              exact: bool = False, rng: np.random.Generator | None = None,
              options: PlannerOptions | None = None,
-             provenance: dict[str, Any] | None = None) -> PlanResult:
+             provenance: dict[str, Any] | None = None, lumen: Lumen | None = None,
+             free_feeds: bool = False) -> PlanResult:
     """Plan a tip shape in one call; see :meth:`Planner.plan` for the parameters.
 
     Examples
@@ -556,4 +683,4 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
     return Planner(calibration, limits, options).plan(
         target_points_mm, segment_length_mm=segment_length_mm, wire=wire, align=align,
         shaft_direction=shaft_direction, joints=joints, exact=exact, rng=rng,
-        provenance=provenance)
+        provenance=provenance, lumen=lumen, free_feeds=free_feeds)

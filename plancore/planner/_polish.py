@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def levenberg_marquardt(resjac: Callable[[np.ndarray, np.ndarray], tuple[np.ndar
 
 def polish_rolls(kernels: Kernels, counts: np.ndarray, rolls0: np.ndarray, theta: float,
                  feeds: np.ndarray, target: np.ndarray, *, max_iter: int = 40,
-                 rtol: float = 1e-9) -> PolishOutcome:
+                 rtol: float = 1e-9, lumen: Any = None) -> PolishOutcome:
     """Polish rolls of a batch of (counts, starting rolls), targets shared.
 
     Parameters
@@ -115,22 +116,26 @@ def polish_rolls(kernels: Kernels, counts: np.ndarray, rolls0: np.ndarray, theta
     theta : float, rad per pinch
     feeds : (n,) float, mm
     target : (n+1, 3) float, mm
+    lumen : LumenPenalty, optional
+        The lumen constraint's penalty residuals, minimised with the point residuals.
 
     Returns
     -------
-    PolishOutcome with ``x`` the polished rolls (K, n), rad.
+    PolishOutcome with ``x`` the polished rolls (K, n), rad; ``cost`` includes the
+    penalty.
     """
     m = np.asarray(counts, dtype=float)
 
     def resjac(x: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return kernels.residual_jacobian(x, m[idx], theta, feeds, target)
+        return kernels.residual_jacobian(x, m[idx], theta, feeds, target, lumen)
 
     return levenberg_marquardt(resjac, rolls0, max_iter=max_iter, rtol=rtol)
 
 
 def polish_global_roll(kernels: Kernels, counts: np.ndarray, rolls: np.ndarray,
                        gamma0: np.ndarray, theta: float, feeds: np.ndarray,
-                       target: np.ndarray, *, max_iter: int = 30) -> PolishOutcome:
+                       target: np.ndarray, *, max_iter: int = 30,
+                       lumen: Any = None) -> PolishOutcome:
     """Optimise one common roll offset ``gamma`` per instance, rolls fixed.
 
     ``forward(rolls + gamma)`` is the shape ``forward(rolls)`` turned by gamma about the
@@ -149,7 +154,8 @@ def polish_global_roll(kernels: Kernels, counts: np.ndarray, rolls: np.ndarray,
     base = np.asarray(rolls, dtype=float)
 
     def resjac(x: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r, jac = kernels.residual_jacobian(base[idx] + x, m[idx], theta, feeds, target)
+        r, jac = kernels.residual_jacobian(base[idx] + x, m[idx], theta, feeds, target,
+                                           lumen)
         return r, jac.sum(axis=2, keepdims=True)
 
     return levenberg_marquardt(resjac, np.asarray(gamma0, dtype=float).reshape(-1, 1),

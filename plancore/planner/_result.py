@@ -20,7 +20,7 @@ _PLANNER_FIELDS = (
     "format", "version", CHECKSUM_FIELD, "wire", "calibration", "limits", "commands",
     "global_roll_rad", "global_roll_deg", "alignment", "predicted_points_mm",
     "target_points_mm", "errors", "relaxed_rms_mm", "rounding", "solver", "target",
-    "planner", "created_by",
+    "planner", "created_by", "lumen", "feeds",
 )
 
 
@@ -130,6 +130,16 @@ class PlanResult:
     planner : dict
         Options used.
     created_by : str
+    extras : dict
+        Extra top-level document fields (profile, anatomy, ...).
+    lumen : dict or None
+        With a lumen: the clearance along the whole wire (``clearance_along_wire``:
+        arc lengths and clearances, mm), ``min_clearance_mm``, the ``narrowest`` point,
+        ``required_clearance_mm``, ``feasible``, ``violation_mm`` and the
+        ``active_constraints`` (see :func:`._constrained.lumen_report`).
+    feeds_report : dict or None
+        With free feeds or a lumen: the continuous and grid feeds and the loss of
+        putting them on the stage grid (document field ``feeds``).
     """
 
     commands: CommandSequence
@@ -147,6 +157,8 @@ class PlanResult:
     planner: dict[str, Any]
     created_by: str = field(default_factory=created_by)
     extras: dict[str, Any] = field(default_factory=dict)
+    lumen: dict[str, Any] | None = None
+    feeds_report: dict[str, Any] | None = None
 
     def with_extras(self, **fields: Any) -> PlanResult:
         """A copy whose document carries extra top-level fields (profile, anatomy, ...).
@@ -196,6 +208,11 @@ class PlanResult:
     def wall_time_s(self) -> float:
         return self.solver.wall_time_s
 
+    @property
+    def feasible(self) -> bool:
+        """False when a lumen was given and no plan kept its clearance."""
+        return self.lumen is None or bool(self.lumen.get("feasible", True))
+
     # the plan document ---------------------------------------------------------------
     def to_document(self) -> dict[str, Any]:
         """The sealed, versioned plan document (plain JSON data).
@@ -222,6 +239,10 @@ class PlanResult:
             "planner": dict(self.planner),
             "created_by": self.created_by,
         }
+        if self.lumen is not None:
+            doc["lumen"] = self.lumen
+        if self.feeds_report is not None:
+            doc["feeds"] = self.feeds_report
         doc.update(self.extras)
         return seal(doc)
 
@@ -258,6 +279,7 @@ class PlanResult:
                 planner=dict(doc["planner"]),
                 created_by=str(doc["created_by"]),
                 extras={k: v for k, v in doc.items() if k not in _PLANNER_FIELDS},
+                lumen=doc.get("lumen"), feeds_report=doc.get("feeds"),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise PlanFormatError(f"plan: not a planner result document ({exc!r}); it "

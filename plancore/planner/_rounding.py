@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._kernels import Kernels
+from ._lumen import LumenPenalty
 from ._polish import polish_global_roll, polish_rolls
 
 # relative cost decrease at which a search-stage polish stops; the winner is refined
@@ -50,22 +51,52 @@ class Candidate:
 
 @dataclass(frozen=True)
 class Problem:
-    """What every rounding step shares: kernels, target, feeds, bend per pinch, limits."""
+    """What every rounding step shares: kernels, target, feeds, bend per pinch, limits.
+
+    Attributes
+    ----------
+    kernels : Kernels
+    target : (n+1, 3) float, mm
+        The target at the joints' arc lengths for these feeds (working frame).
+    feeds : (n,) float, mm
+        Feed of each segment (segment 1 first), fixed in this stage; free feeds are
+        chosen by the relaxed NLP and put on the stage grid before rounding.
+    theta : float, rad per pinch
+    max_pinches : int
+    lumen : LumenPenalty or None
+        The lumen constraint (see :mod:`._lumen`). When set, :meth:`cost` and every
+        roll polish include its penalty, so that every ranking of the discrete stage
+        puts plans that keep the clearance first; :meth:`violation` gives the largest
+        violation (mm) of a plan.
+    """
 
     kernels: Kernels
     target: np.ndarray
     feeds: np.ndarray
     theta: float
     max_pinches: int
+    lumen: LumenPenalty | None = None
 
     @property
     def n(self) -> int:
         return self.kernels.n
 
     def cost(self, rolls: np.ndarray, counts: np.ndarray) -> np.ndarray:
-        """(K, n), (K, n) -> (K,) mm^2."""
+        """(K, n), (K, n) -> (K,) mm^2, the lumen penalty included."""
         return self.kernels.cost(np.atleast_2d(rolls), np.atleast_2d(counts).astype(float),
-                                 self.theta, self.feeds, self.target)
+                                 self.theta, self.feeds, self.target, self.lumen)
+
+    def points(self, rolls: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """(K, n), (K, n) -> shapes (K, n+1, 3) mm, base first."""
+        return self.kernels.points(np.atleast_2d(rolls),
+                                   np.atleast_2d(counts).astype(float), self.theta,
+                                   self.feeds)
+
+    def violation(self, rolls: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """Largest lumen-constraint violation (K,) mm; zeros without a lumen."""
+        if self.lumen is None:
+            return np.zeros(np.atleast_2d(rolls).shape[0])
+        return self.lumen.violation(self.points(rolls, counts))
 
 
 def fill_undefined_rolls(rolls: np.ndarray, magnitude: np.ndarray,
@@ -162,7 +193,8 @@ def deep_polish(problem: Problem, cands: list[Candidate], rng: np.random.Generat
         kick[row, rng.choice(bent, size=min(size, bent.size), replace=False)] = True
     rolls = np.where(kick, rng.uniform(-math.pi, math.pi, (c * starts, n)), rolls)
     out = polish_rolls(problem.kernels, counts, rolls, problem.theta, problem.feeds,
-                       problem.target, max_iter=max_iter, rtol=_SEARCH_RTOL)
+                       problem.target, max_iter=max_iter, rtol=_SEARCH_RTOL,
+                       lumen=problem.lumen)
     cost = out.cost.reshape(c, starts)
     x = out.x.reshape(c, starts, n)
     best = np.argmin(cost, axis=1)
@@ -199,7 +231,8 @@ def polish_many(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarr
     noise = rng.normal(0.0, 1.0, size=(c, starts, n)) * scale[None, :, None]
     r0 = r0 + noise.reshape(c * starts, n)
     out = polish_rolls(problem.kernels, cm, r0, problem.theta, problem.feeds,
-                       problem.target, max_iter=max_iter, rtol=_SEARCH_RTOL)
+                       problem.target, max_iter=max_iter, rtol=_SEARCH_RTOL,
+                       lumen=problem.lumen)
     cost = out.cost.reshape(c, starts)
     best = np.argmin(cost, axis=1)
     x = out.x.reshape(c, starts, n)
@@ -243,7 +276,7 @@ def screen(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarray], 
     """
     out = polish_rolls(problem.kernels, np.array(counts, dtype=float),
                        np.array(rolls, dtype=float), problem.theta, problem.feeds,
-                       problem.target, max_iter=steps)
+                       problem.target, max_iter=steps, lumen=problem.lumen)
     return out.cost
 
 
@@ -423,7 +456,7 @@ def snap_to_grid(problem: Problem, counts: np.ndarray, rolls: np.ndarray, step: 
             if free_gauge:
                 g = polish_global_roll(problem.kernels, counts[None], (q * step)[None],
                                        np.array([gamma]), problem.theta, problem.feeds,
-                                       problem.target)
+                                       problem.target, lumen=problem.lumen)
                 if g.cost[0] < cost:
                     gamma, cost = float(g.x[0, 0]), float(g.cost[0])
             trials = []
