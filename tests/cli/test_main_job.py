@@ -132,9 +132,11 @@ def test_a_tip_through_the_wall_exits_3_and_is_not_sent(tmp_path, capsys):
     assert "penetrates the vessel wall" in err
     doc = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
     assert doc["anatomy"]["fit_check"]["penetrates_wall"] is True
+    # --send on it: the documented exit status of a penetrating plan (3), not sent
     assert main(["--path", "ica_aca", "--out", str(tmp_path), "--no-report",
-                 "--send", "socket://127.0.0.1:9", "--yes"]) == 2
-    assert "nothing was sent" in capsys.readouterr().err
+                 "--send", "socket://127.0.0.1:9", "--yes"]) == 3
+    err = capsys.readouterr().err
+    assert "nothing was sent" in err and "cannot open" not in err
 
 
 def test_a_mesh_read_in_the_wrong_units_is_refused(tmp_path, capsys):
