@@ -1,0 +1,264 @@
+"""Closed loop: the Bayesian wire estimate against closed forms, the shape fit, the
+re-planner and the controller on exact and noisy simulated wires."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy import stats
+
+from plancore import Calibration, CommandSequence, HardwareLimits, paper_shape, predict_shape
+from plancore.closed_loop import (
+    ClosedLoopController,
+    ClosedLoopOptions,
+    ExecutionModel,
+    Measurement,
+    SimWire,
+    SpreadPrior,
+    WireDraws,
+    execute_open_loop,
+    fit_bent_part,
+    pinch_once,
+    replan_remaining,
+    run_closed_loop,
+    simulate_measurement,
+    theta_posterior,
+)
+from plancore.process import WireProcessState
+
+DEG = math.pi / 180
+
+
+# ------------------------------------------------------------------ posterior ----
+def _textbook_posterior(y, var, c, mu0, s0):
+    """Conjugate normal update for independent y_i ~ N(c_i theta, var_i)."""
+    prec = 1 / s0**2 + np.sum(c**2 / var)
+    return (mu0 / s0**2 + np.sum(c * y / var)) / prec, math.sqrt(1 / prec)
+
+
+@given(st.lists(st.integers(1, 4), min_size=1, max_size=8), st.integers(0, 10_000))
+def test_known_spread_is_the_conjugate_normal_update(counts, seed):
+    rng = np.random.default_rng(seed)
+    c = np.array(counts, dtype=float)
+    sig_p, mu0, s0 = 2.0 * DEG, 7.0 * DEG, 0.6 * DEG
+    meas_var = (rng.uniform(0.1, 1.0, c.size) * DEG) ** 2
+    y = c * 7.3 * DEG + rng.normal(0, 1, c.size) * np.sqrt(c * sig_p**2 + meas_var)
+    post = theta_posterior(y, np.diag(meas_var), c, prior_mean_rad=mu0, prior_sd_rad=s0,
+                           sigma_grid_rad=[sig_p])
+    mean, sd = _textbook_posterior(y, c * sig_p**2 + meas_var, c, mu0, s0)
+    assert post.theta_mean_rad == pytest.approx(mean, rel=1e-10, abs=1e-14)
+    assert post.theta_sd_rad == pytest.approx(sd, rel=1e-8)
+
+
+def test_correlated_measurement_matches_brute_force_integration():
+    # linear-Gaussian with a full covariance: integrate prior x likelihood on a fine grid
+    rng = np.random.default_rng(3)
+    c = np.array([1.0, 2.0, 1.0])
+    a = rng.normal(size=(3, 3)) * 0.5 * DEG
+    cov = a @ a.T + np.eye(3) * (0.2 * DEG) ** 2
+    sig_p, mu0, s0 = 1.5 * DEG, 6.9 * DEG, 0.6 * DEG
+    y = np.array([7.4, 14.1, 6.8]) * DEG
+    post = theta_posterior(y, cov, c, prior_mean_rad=mu0, prior_sd_rad=s0,
+                           sigma_grid_rad=[sig_p])
+    theta = np.linspace(mu0 - 8 * s0, mu0 + 8 * s0, 20001)
+    s_mat = sig_p**2 * np.diag(c) + cov
+    like = stats.multivariate_normal(np.zeros(3), s_mat).logpdf(y[None] - theta[:, None] * c)
+    logp = like + stats.norm(mu0, s0).logpdf(theta)
+    w = np.exp(logp - logp.max())
+    w /= w.sum()
+    mean = np.sum(w * theta)
+    sd = math.sqrt(np.sum(w * (theta - mean) ** 2))
+    assert post.theta_mean_rad == pytest.approx(mean, abs=1e-7 * DEG)
+    assert post.theta_sd_rad == pytest.approx(sd, rel=1e-4)
+
+
+def test_unknown_spread_matches_two_dimensional_integration():
+    c = np.array([1.0, 1.0, 2.0, 1.0, 1.0])
+    y = np.array([9.0, 5.5, 15.8, 7.9, 6.1]) * DEG
+    cov = np.eye(5) * (0.3 * DEG) ** 2
+    prior = SpreadPrior(points=200)
+    post = theta_posterior(y, cov, c, prior_mean_rad=7.0 * DEG, prior_sd_rad=0.6 * DEG,
+                           spread=prior)
+    grid, pw = prior.grid()
+    theta = np.linspace(4 * DEG, 10 * DEG, 4001)
+    logp = np.zeros((grid.size, theta.size))
+    for i, s in enumerate(grid):
+        var = c * s**2 + 0.3**2 * DEG**2
+        logp[i] = (np.log(pw[i]) + stats.norm(7.0 * DEG, 0.6 * DEG).logpdf(theta)
+                   + np.sum(stats.norm.logpdf(y[:, None], c[:, None] * theta[None],
+                                              np.sqrt(var)[:, None]), axis=0))
+    w = np.exp(logp - logp.max())
+    w /= w.sum()
+    mean = np.sum(w * theta[None])
+    sd = math.sqrt(np.sum(w * (theta[None] - mean) ** 2))
+    assert post.theta_mean_rad == pytest.approx(mean, abs=1e-4 * DEG)
+    assert post.theta_sd_rad == pytest.approx(sd, rel=2e-3)
+    assert post.sigma_mean_rad == pytest.approx(np.sum(w.sum(axis=1) * grid), rel=1e-3)
+
+
+def test_no_evidence_returns_the_prior():
+    post = theta_posterior([], np.zeros((0, 0)), [], prior_mean_rad=0.12, prior_sd_rad=0.01)
+    assert (post.theta_mean_rad, post.theta_sd_rad) == (0.12, 0.01)
+
+
+# ------------------------------------------------------------------ shape fit ----
+def _lab_frames(rolls, bends_groups, group_seg, feeds, n_seg):
+    """Frames of an exactly known wire: a lab-frame frame after every pinch group (and
+    after a straight segment), as the loop takes them."""
+    state = WireProcessState()
+    frames = []
+    g = 0
+    for k in range(n_seg):
+        state.feed(feeds[k])
+        state.roll_to(rolls[k])
+        if g >= len(group_seg) or group_seg[g] != k:
+            frames.append((k + 1, state.points.copy(), g))
+        while g < len(group_seg) and group_seg[g] == k:
+            state.pinch(bends_groups[g])
+            g += 1
+            frames.append((k + 1, state.points.copy(), g))
+    return frames
+
+
+def test_fit_recovers_bends_and_relative_rolls_without_noise():
+    rolls = np.array([0.3, -0.4, 1.2, 2.0])
+    groups = np.array([0.12, 0.10, 0.05, 0.2])
+    gseg = np.array([0, 1, 1, 3])  # segment 3 (index 2) straight
+    feeds = np.full(4, 2.0)
+    frames = _lab_frames(rolls, groups, gseg, feeds, 4)
+    meas = [(Measurement(j, pts[1:], 0.01), g) for j, pts, g in frames]
+    fit = fit_bent_part(meas, gseg, rolls + 0.05, feeds, roll_sigma_rad=1e3)
+    assert fit.group_bends_rad == pytest.approx(groups, abs=1e-7)
+    d = fit.rolls_rad - rolls  # the gauge is free: only differences are observable
+    bent = [0, 1, 3]
+    assert d[bent] - d[bent].mean() == pytest.approx(np.zeros(3), abs=1e-6)
+
+
+def test_fit_covariance_is_calibrated():
+    rng = np.random.default_rng(0)
+    rolls = np.zeros(3)
+    groups = np.array([0.12, 0.13, 0.11])
+    gseg = np.arange(3)
+    feeds = np.full(3, 2.0)
+    frames = _lab_frames(rolls, groups, gseg, feeds, 3)
+    z = []
+    for _ in range(150):
+        meas = [(simulate_measurement(pts, 0.05, "3d", rng), g) for _, pts, g in frames]
+        fit = fit_bent_part(meas, gseg, rolls, feeds, roll_sigma_rad=0.1)
+        z.append((fit.group_bends_rad - groups) / np.sqrt(np.diag(fit.group_cov)))
+    z = np.array(z)
+    assert np.abs(z.mean(axis=0)).max() < 0.35
+    assert z.std(axis=0) == pytest.approx(np.ones(3), abs=0.25)
+
+
+def test_plane_mode_fits_planar_bends():
+    rolls = np.array([0.0, math.pi, math.pi])
+    groups = np.array([0.12, 0.2, 0.1])
+    gseg = np.arange(3)
+    feeds = np.full(3, 2.0)
+    frames = _lab_frames(rolls, groups, gseg, feeds, 3)
+    meas = [(Measurement(j, pts[1:, 1:], 0.01, "plane"), g) for j, pts, g in frames]
+    fit = fit_bent_part(meas, gseg, rolls, feeds, roll_sigma_rad=0.05)
+    assert fit.group_bends_rad == pytest.approx(groups, abs=1e-6)
+
+
+def test_measurement_refuses_the_wrong_joint_count():
+    with pytest.raises(ValueError, match="expected 2 joints x 3"):
+        Measurement(2, np.zeros((3, 3)), 0.05)
+
+
+# ------------------------------------------------------------------ re-plan ------
+def test_pinch_once_is_the_process_pinch():
+    state = WireProcessState()
+    state.feed(2.0)
+    state.roll_to(0.7)
+    state.pinch(0.1)
+    state.feed(2.0)
+    state.roll_to(-0.4)
+    before = state.in_material_frame()
+    state.pinch(0.15)
+    after = state.in_material_frame()
+    assert pinch_once(before, -0.4, 0.15) == pytest.approx(after, abs=1e-12)
+
+
+def test_replan_from_scratch_recovers_an_exact_plan():
+    cal = Calibration(7.263 * DEG)
+    cmds = paper_shape("Hook")
+    target = predict_shape(cmds, cal)
+    out = replan_remaining(target, np.zeros((1, 3)), np.array(cmds.feeds_mm),
+                           np.array(cmds.rolls_rad), np.array(cmds.counts),
+                           theta_rad=cal.theta_per_pinch_rad, max_pinches=4)
+    assert tuple(out.counts) == cmds.counts
+    assert out.cost_mm2 < 1e-16
+    assert out.predicted_mm == pytest.approx(target, abs=1e-9)
+
+
+def test_replan_compensates_a_short_distal_bend():
+    theta = 7.263 * DEG
+    cmds = paper_shape("C")
+    target = predict_shape(cmds, Calibration(theta))
+    # segments 1..3 bent, segment 2 only half as much as planned
+    state = WireProcessState()
+    for b in (theta, 0.5 * theta, theta):
+        state.feed(2.0)
+        state.pinch(b)
+    distal = state.in_material_frame()
+    warm = replan_remaining(target, distal, np.full(7, 2.0), np.zeros(7), np.ones(7),
+                            theta_rad=theta, max_pinches=4, lm_iterations=0, max_rounds=0)
+    out = replan_remaining(target, distal, np.full(7, 2.0), np.zeros(7), np.ones(7),
+                           theta_rad=theta, max_pinches=4)
+    assert out.cost_mm2 < 0.5 * warm.cost_mm2
+    assert np.all((out.counts >= 0) & (out.counts <= 4))
+
+
+# ------------------------------------------------------------------ controller ---
+def test_exact_wire_closed_loop_reproduces_the_target():
+    theta = 7.263 * DEG
+    cmds = paper_shape("S")
+    target = predict_shape(cmds, Calibration(theta))
+    model = ExecutionModel("exact")
+    wire = SimWire(model, theta, WireDraws.draw(10, 5, np.random.default_rng(0)))
+    ctrl = ClosedLoopController(target, cmds, Calibration(theta, theta_std_rad=0.6 * DEG),
+                                HardwareLimits(max_pinches=4),
+                                ClosedLoopOptions(roll_sigma_rad=1 * DEG))
+    shape = run_closed_loop(wire, ctrl, 1e-6, "3d", np.random.default_rng(1))
+    assert shape == pytest.approx(target, abs=1e-4)
+    assert wire.pinches == sum(cmds.counts)
+    assert ctrl.posterior.theta_mean_rad == pytest.approx(theta, abs=0.01 * DEG)
+
+
+def test_closed_loop_learns_a_biased_wire_and_beats_open_loop():
+    # the wire bends 8 % more than calibrated, small scatter: the loop must learn it
+    plan_theta = 6.89 * DEG
+    cmds = paper_shape("C")
+    cal = Calibration(plan_theta, theta_std_rad=0.6 * DEG)
+    target = predict_shape(cmds, cal)
+    model = ExecutionModel("bias", pinch_theta_sigma_rad=0.3 * DEG, roll_sigma_rad=1 * DEG)
+    rng = np.random.default_rng(4)
+    open_e, closed_e = [], []
+    for _ in range(3):
+        draws = WireDraws.draw(10, 5, rng)
+        o = execute_open_loop(SimWire(model, 1.08 * plan_theta, draws), cmds)
+        wire = SimWire(model, 1.08 * plan_theta, draws)
+        ctrl = ClosedLoopController(target, cmds, cal, HardwareLimits(max_pinches=4),
+                                    ClosedLoopOptions(roll_sigma_rad=1 * DEG))
+        c = run_closed_loop(wire, ctrl, 0.05, "3d", rng)
+        open_e.append(np.linalg.norm(o - target, axis=1).mean())
+        closed_e.append(np.linalg.norm(c - target, axis=1).mean())
+        assert abs(ctrl.posterior.theta_mean_rad - wire.theta_rad) < 0.2 * DEG
+    assert np.mean(closed_e) < 0.4 * np.mean(open_e)
+
+
+def test_controller_refuses_out_of_order_use():
+    cmds = CommandSequence.uniform(np.zeros(3), [1, 1, 1], 2.0)
+    ctrl = ClosedLoopController(predict_shape(cmds, Calibration(0.12)), cmds,
+                                Calibration(0.12), HardwareLimits())
+    with pytest.raises(ValueError, match="no segment is waiting"):
+        ctrl.observe(Measurement(1, np.zeros((1, 3)), 0.05))
+    ctrl.start_segment(ctrl.propose_segment())
+    with pytest.raises(ValueError, match="expected the 1 joints"):
+        ctrl.observe(Measurement(2, np.zeros((2, 3)), 0.05))
