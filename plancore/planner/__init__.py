@@ -10,12 +10,13 @@ from ._align import Alignment, kabsch
 from ._exact import EXACT_MAX_SEGMENTS
 from ._lra import lra_commands, lra_conversion
 from ._nlp import NlpOptions
-from ._planner import ALIGN_MODES, Planner, PlannerOptions, plan_tip
+from ._planner import ALIGN_MODES, EFFORT_MODES, Planner, PlannerOptions, plan_tip
 from ._result import PlanResult, SolverStats
 from ._target import PreparedTarget, TargetError, load_target_csv, prepare_target
 
 __all__ = [
     "ALIGN_MODES",
+    "EFFORT_MODES",
     "EXACT_MAX_SEGMENTS",
     "Alignment",
     "NlpOptions",

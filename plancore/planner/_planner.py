@@ -51,9 +51,13 @@ from ._rounding import (
     snap_to_grid,
     sum_up_counts,
 )
+from ._search import EFFORTS, search_counts
 from ._target import PreparedTarget, prepare_target, rotation_to_z
 
 ALIGN_MODES = ("base", "rigid")
+# "legacy": the rounding of issue 3 (screened box, linearised local search), kept as a
+# baseline; "default" and "thorough": the beam search of :mod:`._search`
+EFFORT_MODES = ("legacy", *EFFORTS)
 # a relaxed start this good (mm^2, RMS 1e-9 mm) is an exact fit: skip the other starts
 _EXACT_FIT_COST = 1e-18
 
@@ -93,6 +97,12 @@ class PlannerOptions:
         absolute in the target's frame.
     rigid_rounds : int
         Alternations of NLP / polish and rigid fit for ``align="rigid"``.
+    effort : {"default", "thorough", "legacy"}
+        Count search: "default" a base-first beam search with relaxed completions and
+        local pinch moves (:mod:`._search`); "thorough" the same with wider beams, more
+        restarts and a deeper polish (up to about 2 s per n = 10 plan); "legacy" the
+        rounding of the first planner (the screened box and the linearised local search,
+        tuned by the options above), kept for comparison.
     nlp : NlpOptions
     """
 
@@ -109,6 +119,7 @@ class PlannerOptions:
     exact_starts: int = 3
     free_gauge: bool = True
     rigid_rounds: int = 30
+    effort: str = "default"
     nlp: NlpOptions = field(default_factory=NlpOptions)
 
     def __post_init__(self) -> None:
@@ -119,6 +130,8 @@ class PlannerOptions:
         check_int("options.max_moves", self.max_moves, low=0)
         check_int("options.deep_candidates", self.deep_candidates, low=0)
         check_int("options.deep_starts", self.deep_starts, low=1)
+        if self.effort not in EFFORT_MODES:
+            raise fail("options.effort", self.effort, " or ".join(EFFORT_MODES))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -352,6 +365,8 @@ class _Run:
         rolls, mags = bend_vectors_to_commands(u)
         rolls = fill_undefined_rolls(rolls, mags)
         naive = naive_counts(mags, self.m)
+        if opt.effort != "legacy":
+            return self.search(problem, mags, rolls, naive)
         pool = [naive, sum_up_counts(mags, self.m),
                 *box_candidates(problem, mags, rolls, max_free=opt.screen_free,
                                 keep=opt.screen_keep)]
@@ -392,6 +407,23 @@ class _Run:
                 self.moves += moves
         best = self.refine(problem, min(seen.values(), key=lambda c: c.cost))
         return best, naive_polished, rolls
+
+    def search(self, problem: Problem, mags: np.ndarray, rolls: np.ndarray,
+               naive: np.ndarray) -> tuple[Candidate, Candidate, np.ndarray]:
+        """Count search of :mod:`._search`; naive rounding + polish competes too."""
+        opt = self.opt
+        naive_polished = polish_many(problem, [naive], [rolls], self.rng,
+                                     starts=opt.polish_starts, jitter=opt.roll_jitter_rad,
+                                     max_iter=12)[0]
+        if naive_polished.cost <= _EXACT_FIT_COST:  # an exact fit cannot be improved on
+            self.candidates += 1
+            return self.refine(problem, naive_polished), naive_polished, rolls
+        ranked, evaluated, moves = search_counts(problem, mags, rolls, self.rng,
+                                                 EFFORTS[opt.effort],
+                                                 extra=[naive_polished])
+        self.candidates += evaluated
+        self.moves = moves
+        return self.refine(problem, ranked[0]), naive_polished, rolls
 
     def refine(self, problem: Problem, cand: Candidate) -> Candidate:
         """Polish one candidate to full precision from its own rolls."""
