@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -572,8 +572,12 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
              shaft_direction: np.ndarray | None = None, joints: bool = False,
              exact: bool = False, rng: np.random.Generator | None = None,
              options: PlannerOptions | None = None,
-             provenance: dict[str, Any] | None = None) -> PlanResult:
+             provenance: dict[str, Any] | None = None,
+             effort: str | None = None) -> PlanResult:
     """Plan a tip shape in one call; see :meth:`Planner.plan` for the parameters.
+
+    ``effort`` ("default", "thorough" or "legacy", see :class:`PlannerOptions`)
+    overrides ``options.effort``.
 
     Examples
     --------
@@ -585,6 +589,8 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
     >>> plan.counts
     (1, 1, 1, 1, 1, 1, 1, 1, 1, 1)
     """
+    if effort is not None:
+        options = replace(PlannerOptions() if options is None else options, effort=effort)
     return Planner(calibration, limits, options).plan(
         target_points_mm, segment_length_mm=segment_length_mm, wire=wire, align=align,
         shaft_direction=shaft_direction, joints=joints, exact=exact, rng=rng,

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from plancore import Calibration, InvalidValueError, Wire
-from plancore.planner import ALIGN_MODES, load_target_csv
+from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv
 
 from .. import pipeline
 from ._common import load_robot_setup
@@ -91,6 +91,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                          "positions), not resampled by arc length")
     pl.add_argument("--exact", action="store_true",
                     help="also enumerate every count vector (n <= 6 only) and keep the better")
+    pl.add_argument("--effort", choices=EFFORT_MODES, default="default",
+                    help="count search: default (fast), thorough (wider search, up to "
+                         "about 2 s per plan), legacy (the first planner's rounding)")
     pl.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     pl.add_argument("--force", action="store_true",
                     help="compile (and send) a plan whose calibration or limits differ from "
@@ -135,7 +138,7 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
     force = args.force or overridden
     wire = Wire(tip_length_mm=args.tip_length)
     options = {"segment_length_mm": args.segment_length, "exact": args.exact,
-               "rng": np.random.default_rng(args.seed)}
+               "rng": np.random.default_rng(args.seed), "effort": args.effort}
     if args.target is not None:
         if args.path is not None or args.units is not None:
             raise InvalidValueError("--path and --units are for --vessel meshes; a --target "
