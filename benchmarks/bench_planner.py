@@ -15,7 +15,12 @@ prints the tables and writes ``benchmarks/results/bench_planner.json``. Sections
 4. round trips and count recovery of 200 seeded random command sequences (n = 10,
    M = 3) with noise sigma = 0, 0.02, 0.05, 0.1 mm on every point but the base;
 5. speed: median / p95 plan time, and the relaxed stage against
-   ``scipy.optimize.least_squares`` on the same objective and the same starts.
+   ``scipy.optimize.least_squares`` on the same objective and the same starts;
+6. the reference set of issue 11 (``../shared/data/planner_reference``, 28 smooth 3D
+   targets, n = 10, with best-known plans): per target the best known RMS, the first
+   planner's rounding (``effort="legacy"``), the default and ``effort="thorough"``, their
+   ratios to the best known and their plan times, all measured in this run. Plans are
+   scored with the forward model and the best rotation about +z, as the set's README says.
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ from plancore import (
     paper_shape,
 )
 from plancore.fileio import write_atomic
-from plancore.planner import Planner, lra_commands
+from plancore.planner import Planner, PlannerOptions, lra_commands
 from plancore.planner._kernels import kernels_for
 from plancore.planner._planner import _Run
 from plancore.planner._rounding import Problem, snap_to_grid
@@ -51,6 +56,7 @@ from plancore.planner._target import prepare_target, rotation_to_z
 
 THETA = math.radians(7.263)  # the paper's chord calibration, see docs/model.md
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_planner.json"
+REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "planner_reference"
 _DS = 0.05  # sampling step along the curve, mm
 
 
@@ -295,6 +301,108 @@ def noise_section(cases: int, sigmas: tuple[float, ...], joints: bool) -> list[d
     return rows
 
 
+def _best_rotation_rms(pred: np.ndarray, target: np.ndarray) -> float:
+    """RMS over the joints (base excluded) after the best rotation of pred about +z."""
+    a, b = pred[1:], target[1:]
+    g = math.atan2(float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])),
+                   float(np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])))
+    c, s = math.cos(g), math.sin(g)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return float(np.sqrt(np.mean(np.sum((a @ rot.T - b) ** 2, axis=1))))
+
+
+def reference_section(folder: Path, repeats: int, names: list[str] | None = None
+                      ) -> list[dict]:
+    """Best known vs legacy / default / thorough on the reference set, one run.
+
+    The efforts are interleaved per target (legacy, default, thorough, repeated), so that
+    load on the machine hits them alike; the time of a plan is its median over repeats.
+    """
+    ref = json.loads((folder / "reference.json").read_text())
+    theta = math.radians(ref["theta_per_pinch_deg"])
+    limits = HardwareLimits(max_pinches=ref["max_pinches"])
+    efforts = ("legacy", "default", "thorough")
+    planners = {e: Planner(Calibration(theta), limits, PlannerOptions(effort=e))
+                for e in efforts}
+    names = sorted(ref["targets"]) if names is None else names
+    first = np.loadtxt(folder / f"{names[0]}.csv", delimiter=",", skiprows=1)
+    for e in efforts:  # warm-up: compiled solvers and kernels
+        planners[e].plan(first, segment_length_mm=ref["segment_length_mm"])
+    rows = []
+    for name in tqdm(names, desc="reference set", file=sys.stderr, leave=False):
+        pts = np.loadtxt(folder / f"{name}.csv", delimiter=",", skiprows=1)
+        best = ref["targets"][name]["rms_mm"]
+        row: dict = {"target": name, "best_known_rms_mm": best,
+                     "planar": bool(ref["targets"][name].get("planar", False)),
+                     "best_known_counts": ref["targets"][name]["counts"]}
+        times: dict[str, list[float]] = {e: [] for e in efforts}
+        for _ in range(repeats):
+            for e in efforts:
+                plan = planners[e].plan(pts, segment_length_mm=ref["segment_length_mm"])
+                times[e].append(plan.wall_time_s)
+                pred = forward_points(np.array(plan.commands.rolls_rad),
+                                      np.array(plan.counts, dtype=float) * theta,
+                                      np.array(plan.feeds_mm))
+                got = _best_rotation_rms(pred, plan.target_points_mm)
+                row[f"{e}_rms_mm"] = got
+                row[f"{e}_ratio"] = got / best
+                row[f"{e}_counts"] = list(plan.counts)
+        for e in efforts:
+            row[f"{e}_time_s"] = statistics.median(times[e])
+        rows.append(row)
+    return rows
+
+
+def reference_summary(rows: list[dict]) -> dict:
+    out: dict = {"targets": len(rows)}
+    for e in ("legacy", "default", "thorough"):
+        ratios = [r[f"{e}_ratio"] for r in rows]
+        out[e] = {"median_ratio": statistics.median(ratios), "max_ratio": max(ratios),
+                  "worse_than_1pct": sum(x > 1.01 for x in ratios),
+                  "better_than_best_known": sum(x < 1 - 1e-4 for x in ratios),
+                  "median_time_s": statistics.median(r[f"{e}_time_s"] for r in rows),
+                  "max_time_s": max(r[f"{e}_time_s"] for r in rows)}
+    out["default_speed_vs_legacy"] = (out["legacy"]["median_time_s"]
+                                      / out["default"]["median_time_s"])
+    out["thorough_time_vs_legacy"] = (out["thorough"]["median_time_s"]
+                                      / out["legacy"]["median_time_s"])
+    out["best_improvement"] = sorted(
+        ((r["target"], 100 * (1 - min(r["default_ratio"], r["thorough_ratio"])))
+         for r in rows if min(r["default_ratio"], r["thorough_ratio"]) < 1 - 1e-4),
+        key=lambda x: -x[1])
+    return out
+
+
+def reference_report(rows: list[dict], s: dict) -> str:
+    parts = ["\n6. reference set (issue 11): n = 10, l = 2 mm, M = 4; RMS in mm over the "
+             "joints after the best rotation about +z; ratio = RMS / best known"]
+    parts.append(_fmt_table(
+        ["target", "best known", "legacy", "ratio", "ms", "default", "ratio", "ms",
+         "thorough", "ratio", "ms"],
+        [[r["target"], f"{r['best_known_rms_mm']:.5f}",
+          f"{r['legacy_rms_mm']:.5f}", f"{r['legacy_ratio']:.3f}",
+          f"{1e3 * r['legacy_time_s']:.0f}",
+          f"{r['default_rms_mm']:.5f}", f"{r['default_ratio']:.3f}",
+          f"{1e3 * r['default_time_s']:.0f}",
+          f"{r['thorough_rms_mm']:.5f}", f"{r['thorough_ratio']:.3f}",
+          f"{1e3 * r['thorough_time_s']:.0f}"] for r in rows]))
+    parts.append(_fmt_table(
+        ["effort", "median ratio", "max ratio", "> 1 % worse", "beats best known",
+         "median ms", "max ms"],
+        [[e, f"{s[e]['median_ratio']:.4f}", f"{s[e]['max_ratio']:.4f}",
+          f"{s[e]['worse_than_1pct']}/{s['targets']}",
+          f"{s[e]['better_than_best_known']}", f"{1e3 * s[e]['median_time_s']:.1f}",
+          f"{1e3 * s[e]['max_time_s']:.0f}"] for e in ("legacy", "default", "thorough")]))
+    parts.append(f"median time legacy / default: {s['default_speed_vs_legacy']:.2f}x "
+                 f"(goal >= 1); thorough / legacy: {s['thorough_time_vs_legacy']:.1f}x; "
+                 "goals: default median <= 1.00, max <= 1.03; thorough max <= 1.01, "
+                 "<= 2 s per plan")
+    if s["best_improvement"]:
+        parts.append("better than the best known: " + ", ".join(
+            f"{t} by {p:.2f} %" for t, p in s["best_improvement"]))
+    return "\n".join(parts)
+
+
 # ------------------------------------------------------------------------------ table --
 def _fmt_table(headers: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
@@ -364,7 +472,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true",
                     help="fewer targets and cases (a smoke run, not the reported numbers)")
+    ap.add_argument("--reference-only", action="store_true",
+                    help="only section 6, the reference set of issue 11")
+    ap.add_argument("--reference", type=Path, default=REFERENCE, metavar="DIR",
+                    help="the reference set folder (default ../shared/data/"
+                         "planner_reference beside the repository)")
     args = ap.parse_args(argv)
+    if args.reference_only:
+        return _reference_main(args)
     n_random = 3 if args.quick else 8
     cases = 20 if args.quick else 200
     repeats = 1 if args.quick else 3
@@ -384,6 +499,12 @@ def main(argv: list[str] | None = None) -> int:
     res["noise"] = (noise_section(cases, (0.0, 0.02), joints=False)
                     + noise_section(cases, (0.02, 0.05, 0.1), joints=True))
     res["scipy"] = speed_vs_scipy(cat20, 4)
+    if (args.reference / "reference.json").is_file():
+        res["reference"] = reference_section(args.reference, 1 if args.quick else 3)
+        res["reference_summary"] = reference_summary(res["reference"])
+    else:
+        print(f"reference set not found at {args.reference}: section 6 skipped",
+              file=sys.stderr)
     cat = res["catalogue"]
     ratios = [r["rms_mm"] / r["lra_rms_mm"] for r in cat]
     res["summary"] = {
@@ -411,8 +532,29 @@ def main(argv: list[str] | None = None) -> int:
                    "command": "python benchmarks/bench_planner.py"
                    + (" --quick" if args.quick else "")}
     print(report(res))
+    if "reference" in res:
+        print(reference_report(res["reference"], res["reference_summary"]))
     write_atomic(RESULTS, json.dumps(res, indent=2, default=_json_default) + "\n")
     print(f"\nwrote {RESULTS}")
+    return 0
+
+
+def _reference_main(args: argparse.Namespace) -> int:
+    if not (args.reference / "reference.json").is_file():
+        print(f"bench_planner: no reference.json in {args.reference}; pass --reference DIR",
+              file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    rows = reference_section(args.reference, 1 if args.quick else 3)
+    res = {"reference": rows, "reference_summary": reference_summary(rows),
+           "meta": {"quick": args.quick, "python": platform.python_version(),
+                    "cpus": os.cpu_count(), "wall_time_s": time.perf_counter() - t0,
+                    "command": "python benchmarks/bench_planner.py --reference-only"
+                    + (" --quick" if args.quick else "")}}
+    print(reference_report(rows, res["reference_summary"]))
+    out = RESULTS.with_name("bench_planner_reference.json")
+    write_atomic(out, json.dumps(res, indent=2, default=_json_default) + "\n")
+    print(f"\nwrote {out}")
     return 0
 
 
