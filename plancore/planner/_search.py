@@ -78,6 +78,28 @@ def relaxed_completion(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A few damped Gauss-Newton steps on rolls and free magnitudes, per instance.
 
+    Compiled (:mod:`._jit`); :func:`relaxed_completion_numpy` is the same iteration in
+    numpy, the reference the compiled one is tested against. Same parameters and
+    returns.
+    """
+    from ._jit import kernel  # numba: imported and compiled (or loaded) on first use
+
+    phi = np.array(phi, dtype=float, order="C")
+    m = np.array(m, dtype=float, order="C")
+    cost = np.empty(phi.shape[0])
+    kernel(phi, m, np.ascontiguousarray(free, dtype=float),
+                        np.ascontiguousarray(problem.target, dtype=float),
+                        np.ascontiguousarray(problem.feeds, dtype=float),
+                        float(problem.theta), float(problem.max_pinches), _BOUND_WEIGHT,
+                        int(iterations), float(lam0), cost)
+    return phi, m, cost
+
+
+def relaxed_completion_numpy(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray,
+                             *, iterations: int, lam0: float = 1e-3
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A few damped Gauss-Newton steps on rolls and free magnitudes, per instance.
+
     Parameters
     ----------
     phi, m : (K, n) float (rad, pinches), start

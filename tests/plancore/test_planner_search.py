@@ -20,7 +20,12 @@ from plancore.planner import EFFORT_MODES, PlannerOptions, plan_tip
 from plancore.planner._chain import chain, chain_jacobian
 from plancore.planner._kernels import kernels_for
 from plancore.planner._rounding import Problem
-from plancore.planner._search import count_moves, move_search, relaxed_completion
+from plancore.planner._search import (
+    count_moves,
+    move_search,
+    relaxed_completion,
+    relaxed_completion_numpy,
+)
 from plancore.planner._target import prepare_target
 
 # targets the first planner missed by 16-62 % (p05, p21, p23) and a planar one (p03)
@@ -147,6 +152,24 @@ def test_relaxed_completion_never_raises_the_cost_and_keeps_fixed_counts():
     # the cost includes the soft bound only where a free magnitude exceeds M
     inside = np.all(np.abs(m2) <= 4, axis=1)
     np.testing.assert_allclose(cost[inside], problem.cost(phi2, m2)[inside], rtol=1e-12)
+
+
+def test_compiled_completion_matches_the_numpy_reference():
+    """Near a planted plan (a converging start), with per-segment feeds, some
+    magnitudes fixed and some starting beyond M (the soft bound active)."""
+    n, theta = 10, math.radians(7.263)
+    rng = np.random.default_rng(8)
+    feeds = rng.uniform(1.8, 2.2, n)
+    phi0, m0 = rng.uniform(-3, 3, n), rng.integers(0, 5, n).astype(float)
+    problem = Problem(kernels_for(n), forward_points(phi0, m0 * theta, feeds), feeds,
+                      theta, 4)
+    phi = phi0 + rng.normal(0, 0.3, (10, n))
+    m = m0 + rng.normal(0, 0.5, (10, n))
+    free = (rng.uniform(size=(10, n)) < 0.5).astype(float)
+    a = relaxed_completion(problem, phi, m, free, iterations=8)
+    b = relaxed_completion_numpy(problem, phi, m, free, iterations=8)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-9)
 
 
 def test_effort_is_validated_and_recorded():
