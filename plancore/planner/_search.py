@@ -13,8 +13,11 @@ best; at the end every count is fixed and the survivors are the candidates whose
 are polished.
 
 Everything the search evaluates comes from the :class:`Problem`: target, per-segment
-feeds, bend per pinch, max pinches and, where present, extra residuals (a lumen
-penalty); the search never assumes uniform feeds.
+feeds (free feeds are chosen by the NLP and fixed before rounding), bend per pinch and
+max pinches; the search never assumes uniform feeds. The planner runs it on the fit
+alone and then makes the best few candidates keep the lumen (penalised polish); should
+a Problem carry a lumen penalty, local moves are scored with it too, and every
+candidate's final polish includes it.
 """
 
 from __future__ import annotations
@@ -263,6 +266,9 @@ def move_search(problem, counts: np.ndarray, rolls: np.ndarray, cost: float,
             phi = phi + rng.normal(0.0, jitter, phi.shape)
         phi, _, c_cost = relaxed_completion(problem, phi, new.astype(float),
                                             np.zeros_like(phi), iterations=iterations)
+        if getattr(problem, "lumen", None) is not None:
+            # scored as every other stage scores: fit plus the lumen penalty
+            c_cost = problem.cost(phi, new)
         for c, v in zip(new, c_cost, strict=True):
             seen[c.tobytes()] = float(v)
         i = int(np.argmin(c_cost))
