@@ -11,8 +11,10 @@ imported on first use only (numba's import and the compilation stay out of
 ``import plancore``).
 
 ``kernel(phi, m, free, target, feeds, theta, max_pinches, bound_weight, iterations,
-lam0, cost_out)``: ``phi`` and ``m`` (K, n) are updated in place, ``cost_out`` (K,)
-receives the final costs.
+lam0, rtol, cost_out)``: ``phi`` and ``m`` (K, n) are updated in place, ``cost_out``
+(K,) receives the final costs; an instance stops early when an accepted step lowers
+its cost by at most ``rtol`` times the cost (``rtol = 0``: always ``iterations``
+steps) or its damping exceeds 1e12.
 """
 
 from __future__ import annotations
@@ -120,7 +122,7 @@ def _cholesky_solve(a, b, x):
 
 
 @numba.njit(cache=True, fastmath=False)
-def kernel(phi, m, free, target, feeds, theta, big_m, w, iterations, lam0, cost_out):
+def kernel(phi, m, free, target, feeds, theta, big_m, w, iterations, lam0, rtol, cost_out):
     k, n = phi.shape
     nv, nr = 2 * n, 3 * (n + 1) + n
     rot = np.empty((n + 1, 3, 3))

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chain import chain_jacobian
+from ._rounding import Candidate, deep_polish, polish_many
 
 # weight of the soft bound |m| <= M of the relaxed magnitudes (residual per pinch over M)
 _BOUND_WEIGHT = 1.0
@@ -77,13 +78,14 @@ def _residuals(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray,
 
 
 def relaxed_completion(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray, *,
-                       iterations: int, lam0: float = 1e-3
+                       iterations: int, lam0: float = 1e-3, rtol: float = 0.0
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A few damped Gauss-Newton steps on rolls and free magnitudes, per instance.
 
     Compiled (:mod:`._jit`); :func:`relaxed_completion_numpy` is the same iteration in
     numpy, the reference the compiled one is tested against. Same parameters and
-    returns.
+    returns; ``rtol > 0`` stops an instance once a step gains less than ``rtol`` of its
+    cost (a polish to convergence rather than a fixed number of steps).
     """
     from ._jit import kernel  # numba: imported and compiled (or loaded) on first use
 
@@ -94,7 +96,7 @@ def relaxed_completion(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray
                         np.ascontiguousarray(problem.target, dtype=float),
                         np.ascontiguousarray(problem.feeds, dtype=float),
                         float(problem.theta), float(problem.max_pinches), _BOUND_WEIGHT,
-                        int(iterations), float(lam0), cost)
+                        int(iterations), float(lam0), float(rtol), cost)
     return phi, m, cost
 
 
@@ -305,7 +307,7 @@ class SearchSettings:
     """
 
     width: int = 6
-    iterations: int = 8
+    iterations: int = 12
     jitters: tuple[float, ...] = (0.1,)
     polish_top: int = 4
     move_reach: int = 1
@@ -321,6 +323,54 @@ EFFORTS: dict[str, SearchSettings] = {
                                polish_top=8, move_reach=3, move_rounds=20,
                                move_iterations=12, deep_candidates=6, deep_starts=24),
 }
+
+
+def polish_starts(problem, counts: list, rolls: list, rng: np.random.Generator, *,
+                  starts: int, jitter: float, iterations: int = 30, kick: bool = False
+                  ) -> list[Candidate]:
+    """Polish the rolls of each (counts, rolls) from ``starts`` starts, keep the best.
+
+    Start 0 is the rolls as given; the others add normal jitter (``jitter`` and
+    ``3 jitter`` rad alternately), or with ``kick`` redraw the rolls of one, two or half
+    of the bent segments uniformly on the circle (out-of-plane optima far from a planar
+    stationary point). Compiled polish (to a relative gain of 1e-6 per step) when the
+    problem has no lumen penalty; otherwise the penalised polish of :mod:`._rounding`.
+
+    Returns
+    -------
+    One Candidate per input.
+    """
+    if not counts:
+        return []
+    if getattr(problem, "lumen", None) is not None:
+        if kick:
+            base = [Candidate(np.asarray(c, dtype=int), np.asarray(r, dtype=float),
+                              float(problem.cost(r, c)[0])) for c, r in zip(counts, rolls,
+                                                                             strict=True)]
+            return deep_polish(problem, base, rng, starts=starts, max_iter=iterations)
+        return polish_many(problem, counts, rolls, rng, starts=starts, jitter=jitter,
+                           max_iter=iterations)
+    n, c = problem.n, len(counts)
+    cm = np.repeat(np.array(counts, dtype=float), starts, axis=0)
+    r0 = np.repeat(np.array(rolls, dtype=float), starts, axis=0)
+    s_idx = np.tile(np.arange(starts), c)
+    if kick:
+        for row in np.flatnonzero(s_idx > 0):
+            bent = np.flatnonzero(cm[row] > 0)
+            if bent.size:
+                size = (1, 2, max(1, bent.size // 2))[s_idx[row] % 3]
+                pick = rng.choice(bent, size=min(size, bent.size), replace=False)
+                r0[row, pick] = rng.uniform(-np.pi, np.pi, pick.size)
+    else:
+        scale = np.where(s_idx % 2 == 1, jitter, 3.0 * jitter) * (s_idx > 0)
+        r0 = r0 + rng.normal(0.0, 1.0, r0.shape) * scale[:, None]
+    phi, _, cost = relaxed_completion(problem, r0, cm, np.zeros_like(r0),
+                                      iterations=iterations, rtol=1e-6)
+    cost = cost.reshape(c, starts)
+    best = np.argmin(cost, axis=1)
+    phi = phi.reshape(c, starts, n)
+    return [Candidate(np.asarray(counts[i], dtype=int).copy(), phi[i, best[i]],
+                      float(cost[i, best[i]])) for i in range(c)]
 
 
 def search_counts(problem, mags: np.ndarray, rolls: np.ndarray, rng: np.random.Generator,
@@ -345,8 +395,6 @@ def search_counts(problem, mags: np.ndarray, rolls: np.ndarray, rng: np.random.G
     moves : int
         Local search moves made.
     """
-    from ._rounding import Candidate, deep_polish, polish_many
-
     pool: dict[bytes, Candidate] = {}
 
     def add(cands: list) -> None:
@@ -362,8 +410,8 @@ def search_counts(problem, mags: np.ndarray, rolls: np.ndarray, rng: np.random.G
                            iterations=settings.iterations, rng=rng, jitter=jitter)
         evaluated += beam.evaluated
         top = min(settings.polish_top, beam.counts.shape[0])
-        add(polish_many(problem, list(beam.counts[:top]), list(beam.rolls[:top]), rng,
-                        starts=3, jitter=0.3, max_iter=20))
+        add(polish_starts(problem, list(beam.counts[:top]), list(beam.rolls[:top]), rng,
+                          starts=3, jitter=0.3, iterations=20))
     moves = 0
     table = count_moves(problem.n, reach=settings.move_reach)
     seen = {k: c.cost for k, c in pool.items()}
@@ -376,12 +424,15 @@ def search_counts(problem, mags: np.ndarray, rolls: np.ndarray, rng: np.random.G
         evaluated += len(seen)
         moves += rounds - (1 if cost >= best.cost else 0)
         if cost < best.cost:
-            add(polish_many(problem, [counts], [r], rng, starts=3, jitter=0.3,
-                            max_iter=20))
+            add(polish_starts(problem, [counts], [r], rng, starts=3, jitter=0.3,
+                              iterations=20))
         if settings.deep_candidates == 0:
             break
         ranked = sorted(pool.values(), key=lambda c: c.cost)[: settings.deep_candidates]
-        deep = deep_polish(problem, ranked, rng, starts=settings.deep_starts, max_iter=20)
+        deep = polish_starts(problem, [c.counts for c in ranked], [c.rolls for c in ranked],
+                             rng, starts=settings.deep_starts, jitter=0.0, iterations=20,
+                             kick=True)
+        deep = [d if d.cost < c.cost else c for d, c in zip(deep, ranked, strict=True)]
         if not any(d.cost < c.cost * (1 - 1e-9) for d, c in zip(deep, ranked, strict=True)):
             add(deep)
             break
