@@ -34,6 +34,8 @@ that stays inside it (dynamic programming over the representatives: unwinding).
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -141,6 +143,26 @@ class Program:
     @property
     def duration_s(self) -> float:
         return sum(s.duration_s for s in self.steps)
+
+    @property
+    def identity(self) -> str:
+        """SHA-256 (hex) of what the robot does: the job's identity.
+
+        Taken over the motor-level steps (which fix the commands as executed: nozzle
+        positions, pinch counts and level, feeds), the firmware settings, the plan's
+        calibration and the profile's SHA-256, and nothing else: re-planning the same
+        target gives the same identity under a new plan checksum (solver timings, file
+        paths), so a job is recognised whichever file it comes from.
+        """
+        cal = self.plan.calibration
+        body = {"format": "tipplan.job-identity", "version": 1,
+                "profile_sha256": self.profile.sha256,
+                "calibration": {"theta_per_pinch_rad": cal.theta_per_pinch_rad,
+                                "beta_deg": self.plan.pinch_level.beta_deg},
+                "settings": self.settings,
+                "steps": [[str(s.id), *(mv.text() for mv in s.moves)] for s in self.steps]}
+        text = json.dumps(body, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("ascii")).hexdigest()
 
     def segment_end_ordinals(self) -> tuple[int, ...]:
         """Ordinal of the last step of each segment (index 0 = segment 1)."""
@@ -267,6 +289,16 @@ def compile_plan(plan: CheckedPlan, profile: RobotProfile) -> Program:
                         f"(vi) segment {k}: close Carriage, feed delta_{k + 1} = "
                         f"{feed_steps[i + 1] / spm:.4f} mm"))
 
+    half_step = 0.5 * step_rad + 1e-9
+    for i, err in enumerate(roll_err):
+        if step_rad > 0 and abs(err) > half_step:  # float precision lost (a huge roll)
+            raise RobotError(f"plan refused: segment {i + 1}'s roll cannot be executed to "
+                             f"within half a nozzle step (off by {math.degrees(err):.3f} deg); "
+                             "re-plan it")
+    max_steps = profile.max_job_steps
+    if len(raw) > max_steps:
+        raise RobotError(f"plan refused: the job has {len(raw)} steps, more than the "
+                         f"{max_steps} of profile {profile.name!r} ([limits] max_job_steps)")
     settings = firmware_settings(profile)
     state = initial_positions(profile)
     steps = []
@@ -275,6 +307,11 @@ def compile_plan(plan: CheckedPlan, profile: RobotProfile) -> Program:
         steps.append(Step(ordinal, sid, tuple(moves), meaning,
                           physical=tuple(describe_move(mv, profile) for mv in moves),
                           duration_s=duration))
+    total_s = sum(s.duration_s for s in steps)
+    if total_s > 60.0 * profile.max_job_minutes:
+        raise RobotError(f"plan refused: the job would take about {total_s / 60:.0f} min, "
+                         f"more than the {profile.max_job_minutes:g} min of profile "
+                         f"{profile.name!r} ([limits] max_job_minutes)")
     return Program(plan=plan, profile=profile, steps=tuple(steps), settings=settings,
                    nozzle_positions=tuple(positions),
                    roll_executed_rad=tuple(p * step_rad for p in positions),
