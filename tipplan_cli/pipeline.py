@@ -30,7 +30,9 @@ SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequ
 # every file a run may write (stale ones from an earlier run in the same folder are removed)
 OUTPUT_FILES = ("plan.json", *SEQUENCE_FILES.values(), "target.csv", "centerlines.csv",
                 "centerlines.vtp", "report_vessel_path.png", "report_target_vs_plan.png",
-                "report_segment_errors.png")
+                "report_segment_errors.png", "report.html", "slicer/target_window.mrk.json",
+                "slicer/planned_tip.mrk.json", "slicer/narrowest_point.mrk.json",
+                "slicer/planned_wire.stl")
 
 
 @dataclass
@@ -201,8 +203,12 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                 out / "centerlines.vtp", result.target.centerlines)
     if figures:
         files.update(_figures(result, out))
+        from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
+
+        files.update(write_plan_views(out, result.plan, target=result.target,
+                                      planned_patient_mm=result.planned_patient, fit=result.fit))
     # an earlier run's outputs that this run did not rewrite would be mistaken for its own
-    written = {p.name for p in files.values()}
+    written = {p.relative_to(out).as_posix() for p in files.values()}
     for name in OUTPUT_FILES:
         if name not in written:
             (out / name).unlink(missing_ok=True)
