@@ -230,20 +230,28 @@ def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:
         t = result.target
         others = [b.points for b in t.centerlines.branches] if hasattr(
             t.centerlines, "branches") else None
+        from anatomy.report import decimated, scene_from_target
+
+        scene = scene_from_target(t, result.planned_patient, plan.wire.diameter_mm)
+        wv, wf = decimated(t.vessel.vertices, t.vessel.faces, 20_000)
         figs["figure_vessel"] = plot_vessel_placement(
             t.path.path.points, t.patient_points, result.planned_patient,
-            out / "report_vessel_path.png", network_lines=others,
+            out / "report_vessel_path.png", network_lines=others, wall_triangles=wv[wf],
+            narrowest_point=scene.narrowest_point,
+            narrowest_label=f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
             axis_labels=(("x (L)", "y (P)", "z (S)") if str(t.vessel.coordinate_system)
                          .upper().startswith("LPS") else ("x (R)", "y (A)", "z (S)")),
             title=f"{t.path.name}: vessel path, target window and planned tip "
                   f"(patient axes, {t.vessel.coordinate_system})")
     to_target = plan.alignment.to_input_frame
-    frame = "base frame of the vessel" if result.target is not None else "target file's frame"
+    frame = ("tip frame: origin where the tip leaves the straight shaft, shaft along +z, "
+             "the vessel's bend towards -y" if result.target is not None else
+             "the target file's frame: first point = base, shaft along +z")
     figs["figure_target"] = plot_target_vs_plan(
         to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
         plan.errors.per_point, out / "report_target_vs_plan.png",
-        title=f"Target vs planned tip ({frame}): RMS {plan.errors.rms:.3f} mm, "
-              f"max {plan.errors.max:.3f} mm")
+        title=f"Target vs planned tip: RMS {plan.errors.rms:.3f} mm, "
+              f"max {plan.errors.max:.3f} mm", frame_note=frame)
     s = arc_length(plan.predicted_points_mm)[1:]
     figs["figure_errors"] = plot_error_along_wire(
         plan.errors.per_point, s, plan.wire.tip_length_mm, out / "report_segment_errors.png",
