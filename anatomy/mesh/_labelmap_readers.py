@@ -14,7 +14,7 @@ def _raw(volume: LabelVolume, path: Path, label: int | None, reader: str) -> Raw
     sp = volume.spacing_mm
     name = f" ({volume.names[value]})" if volume.names.get(value) else ""
     note = (f"surface of label {value}{name}: {int(mask.sum())} voxels of "
-            f"{sp[0]:.3g} x {sp[1]:.3g} x {sp[2]:.3g} mm, marching cubes and Taubin smoothing, "
+            f"{sp[0]:.3g} x {sp[1]:.3g} x {sp[2]:.3g} mm, smoothed, marching cubes, decimated, "
             f"in the image's {volume.space} world (as 3D Slicer shows it)")
     return RawMesh(vertices, faces, volume.space, reader, True, (note,))
 

@@ -100,10 +100,8 @@ def test_nifti_label_map_plans_ica_pcom_like_the_mesh(tmp_path, phantom_labels, 
     assert t.vessel.ports == []  # closed where the segmentation stops
     err = np.linalg.norm(equal_arc(t.patient_points) - equal_arc(mesh_target.patient_points),
                          axis=1)
-    # the issue asks for 0.1 mm mean; measured 0.07-0.15 mm depending on how the grid
-    # falls on the phantom (see the closing note), most of it at the window's proximal end
-    assert err.mean() < 0.15
-    assert err.max() < 0.3
+    assert err.mean() < 0.1
+    assert err.max() < 0.2
     assert result.plan.errors.rms < 0.5
     assert not result.fit.penetrates
 
@@ -120,7 +118,7 @@ def test_nrrd_segmentation_in_lps_plans_the_same(tmp_path, phantom_labels, mesh_
     flip = np.array([-1.0, -1.0, 1.0])
     err = np.linalg.norm(equal_arc(t.patient_points * flip)
                          - equal_arc(mesh_target.patient_points), axis=1)
-    assert err.mean() < 0.15
+    assert err.mean() < 0.1
 
 
 def _ball(A: np.ndarray, shape, centre_world: np.ndarray, radius_mm: float) -> np.ndarray:
