@@ -221,7 +221,8 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
                  log: Callable[[str], None] | None = None,
                  restart: bool = False,
                  rng: np.random.Generator | None = None,
-                 secret: bytes | None = None) -> SendReport:
+                 secret: bytes | None = None,
+                 pauses: Any = None) -> SendReport:
     """Run ``program`` on the robot behind ``open_port``, resuming a journalled job.
 
     Parameters
@@ -240,6 +241,9 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
     rng : source of the session and job ids (default: fresh OS entropy)
     secret : the shared secret (``robot.load_secret()``); required for a ``socket://``
         URL to another machine (``port_name``)
+    pauses : optional closed-loop hook (``robot._closed_loop``): ``pauses.prepare(o)``
+        before streaming from ordinal o (it may decide the steps from o on) returns the
+        ordinal to stop after; the host streams up to it, then prepares again
 
     Returns
     -------
@@ -341,7 +345,17 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
             if progress is not None:
                 progress(ordinal)
 
-        stream_steps(program, session, link, hello, report, journal, confirm, tracked, say)
+        if pauses is None:
+            stream_steps(program, session, link, hello, report, journal, confirm, tracked, say)
+        else:  # closed loop: stream to each measurement point, let the hook decide the rest
+            nxt = report.first_ordinal
+            while nxt < n:
+                stop, first = pauses.prepare(nxt), nxt
+                nxt = stream_steps(program, session, session.link or link, hello, report,
+                                   journal, confirm, tracked, say, stop_after=stop, start=nxt)
+                if any(program.steps[i].is_pinch for i in range(first, nxt)):
+                    confirm = None  # asked once, before the job's first pinch
+            pauses.prepare(n)
         journal.finish()
         report.completed = True
         return report

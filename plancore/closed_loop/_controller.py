@@ -45,14 +45,16 @@ class ClosedLoopOptions:
     max_extra_pinches : int, corrective pinches allowed per segment (the segment's
         total stays within the hardware's max pinches)
     variance_weight : float, weight of the future-noise term in the re-plan (0 = plain
-        least squares, 1 = expected squared error)
+        least squares, the default: the term is the open-loop variance and overstates
+        what later segments cannot correct; 1 = expected squared error without
+        feedback). A corrective pinch is always charged its own full variance.
     lm_iterations, count_rounds : effort of the re-plan
     """
 
     roll_sigma_rad: float = math.radians(5.0)
     spread_prior: SpreadPrior = field(default_factory=SpreadPrior)
     max_extra_pinches: int = 2
-    variance_weight: float = 1.0
+    variance_weight: float = 0.0
     lm_iterations: int = 12
     count_rounds: int = 4
 
@@ -315,7 +317,7 @@ class ClosedLoopController:
     def _extra_pinch_variance(self, plan: ReplanResult, distal: np.ndarray,
                               roll: float) -> float:
         """Variance the corrective pinch's own scatter adds to the finished joints, mm^2."""
-        sig = math.sqrt(self.options.variance_weight) * self.posterior.sigma_mean_rad
+        sig = self.posterior.sigma_mean_rad
         if sig == 0:
             return 0.0
         j = self.k + 1

@@ -76,6 +76,7 @@ class PairResult:
     examples_open, examples_closed : (k, n+1, 3) float, mm, a few finished wires
     target_mm : (n+1, 3) float, mm
     prior_sd_rad : float, rad, the calibration's sd (half-width of its interval)
+    model_name : str, the execution-error model
     """
 
     label: str
@@ -93,6 +94,7 @@ class PairResult:
     examples_closed: np.ndarray
     target_mm: np.ndarray
     prior_sd_rad: float
+    model_name: str = ""
 
     @property
     def n_wires(self) -> int:
@@ -114,7 +116,7 @@ class PairResult:
                     "rms_mm": float(np.sqrt((e**2).mean(axis=1)).mean()),
                     "worst_max_mm": float(e.max())}
         return {
-            "label": self.label, "n_wires": self.n_wires,
+            "label": self.label, "model": self.model_name, "n_wires": self.n_wires,
             "open_plane": stats(self.open_plane), "closed_plane": stats(self.closed_plane),
             "open_3d": stats(self.open_3d), "closed_3d": stats(self.closed_3d),
             "mean_ratio_plane": float(self.closed_plane.mean() / self.open_plane.mean()),
@@ -197,7 +199,7 @@ def run_pair_task(task: PairTask) -> PairResult:
     prior_sd = task.calibration.theta_std_rad or 0.1 * task.calibration.theta_per_pinch_rad
     return PairResult(task.label, out["op"], out["cp"], out["o3"], out["c3"], true, out["th"],
                       out["sd"], out["sg"], np.array(replan), extra, np.array(ex_o),
-                      np.array(ex_c), target, prior_sd)
+                      np.array(ex_c), target, prior_sd, task.model.name)
 
 
 def fitted_model(noise: Any, name: str = "fitted") -> ExecutionModel:

@@ -24,7 +24,8 @@ HELP = "benchmark: model round trips, simulated open-loop Table I, anatomy targe
 EXAMPLES = """\
   plan-tip bench                                   # everything, report in ./plan-tip-out/bench/
   plan-tip bench --parts open-loop --seeds 5 --wires 2000 --jobs 2
-  plan-tip bench --parts round-trip --shapes C S Helix"""
+  plan-tip bench --parts round-trip --shapes C S Helix
+  plan-tip bench --closed-loop --wires 100 --jobs 2   # open vs closed loop, paired"""
 
 PARTS = ("round-trip", "open-loop", "anatomy")
 
@@ -49,6 +50,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("plan-tip-out") / "bench", metavar="DIR",
                    help="output folder (default ./plan-tip-out/bench/)")
     p.add_argument("--json", action="store_true", help="print the JSON result instead of tables")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="instead: open vs closed loop on the same simulated wires (the paper's "
+                        "shapes and phantom targets, two execution-error models); --wires "
+                        "is the wires per target")
+    p.add_argument("--camera-sigma", type=float, default=0.05, metavar="MM",
+                   help="closed loop: camera noise per point and axis (default 0.05 mm)")
+    p.add_argument("--camera-mode", choices=("3d", "plane"), default="3d",
+                   help="closed loop: camera of the paper shapes (default 3d)")
 
 
 def _default_meshes() -> Path | None:
@@ -71,7 +80,9 @@ def run(args: argparse.Namespace) -> int:
                                 f"{' '.join(benchsuite.ROUND_TRIP_SHAPES)}")
     shapes = [next(x for x in benchsuite.ROUND_TRIP_SHAPES if x.lower() == s.lower())
               for s in args.shapes]
-    _, calibration, limits = load_robot_setup(args.profile)
+    profile, calibration, limits = load_robot_setup(args.profile)
+    if args.closed_loop:
+        return _closed_loop(args, profile, calibration, limits)
     meshes = args.meshes if args.meshes is not None else _default_meshes()
     anatomy_tasks = (benchsuite.anatomy_tasks(
         calibration, limits, meshes_dir=meshes,
@@ -140,4 +151,42 @@ def run(args: argparse.Namespace) -> int:
               "the wall minus the wire radius)")
         print(benchsuite.format_anatomy(result["anatomy"]))
     print(f"\nwrote {path}" + "".join(f", {f}" for f in figures.values()))
+    return 0
+
+
+def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limits: Any) -> int:
+    from .. import closed_loop_bench
+
+    if not args.camera_sigma > 0:
+        raise InvalidValueError("--camera-sigma must be > 0 (mm)")
+    shapes = [s for s in args.shapes if s.lower() in ("c", "s", "angled", "hook")]
+    shapes = [next(x for x in ("C", "S", "Angled", "Hook") if x.lower() == s.lower())
+              for s in shapes] or ["C", "S", "Angled", "Hook"]
+    with ExitStack() as stack:
+        map_fn = map
+        if args.jobs > 1:
+            map_fn = stack.enter_context(ProcessPoolExecutor(max_workers=args.jobs)).map
+        bar = stack.enter_context(tqdm(total=0, desc="closed loop", unit="target",
+                                       file=sys.stderr, disable=not sys.stderr.isatty()))
+
+        def total(n: int) -> None:
+            bar.total = n
+            bar.refresh()
+
+        result = closed_loop_bench.run_bench(
+            profile=profile, calibration=calibration, limits=limits, n_wires=args.wires,
+            camera_sigma_mm=args.camera_sigma, camera_mode=args.camera_mode, out=args.out,
+            shapes=shapes, map_fn=map_fn, progress=bar.update, total=total)
+    if args.json:
+        print(json.dumps(result, indent=2, default=float))
+        return 0
+    print(f"\nOpen vs closed loop on the same simulated wires ({args.wires} per target; "
+          f"camera-plane errors at the n joints, mm; camera {args.camera_sigma} mm)")
+    for text in result["tables_text"]:
+        print("\n" + text)
+    rp = result["replan_ms"]
+    print(f"\nre-plan time: median {rp['median']:.1f} ms, p95 {rp['p95']:.1f} ms, "
+          f"worst {rp['max']:.1f} ms over {rp['count']} re-plans")
+    print(f"\nwrote {args.out / 'closed_loop.json'}"
+          + "".join(f", {f}" for f in result["figures"].values()))
     return 0

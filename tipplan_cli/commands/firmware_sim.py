@@ -67,6 +67,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write every applied pinch and the wire shapes as JSON on exit")
     p.add_argument("--once", action="store_true",
                    help="exit after one job has completed (and, on TCP, the host left)")
+    p.add_argument("--camera-sigma", type=float, default=0.05, metavar="MM",
+                   help="its camera (for send --closed-loop --camera sim): noise per point and "
+                        "axis, mm (default 0.05)")
     p.add_argument("--secret-file", type=Path, metavar="FILE",
                    help=f"file holding the shared secret hosts must prove (default "
                         f"${SECRET_FILE_ENV}, else ${SECRET_ENV}); required to listen on an "
@@ -166,9 +169,18 @@ def run(args: argparse.Namespace) -> int:
         else:
             host, port = _parse_listen(args.listen)
 
+            from robot._camera import default_sim_folder, serve_folder_camera
+
+            cam_dir = default_sim_folder(f"{host}:{port}")
+            cam_stop = threading.Event()
+            threading.Thread(target=serve_folder_camera, args=(cam_dir, hw),
+                             kwargs={"sigma_mm": args.camera_sigma, "stop": cam_stop,
+                                     "rng": np.random.default_rng(seeds[2].spawn(1)[0])},
+                             daemon=True).start()
+
             def ready(url: str) -> None:
-                print(f"virtual robot listening on {url} (boot id {fw.boot_id}, {auth})",
-                      flush=True)
+                print(f"virtual robot listening on {url} (boot id {fw.boot_id}, {auth}); "
+                      f"its camera answers in {cam_dir}", flush=True)
 
             try:
                 serve_tcp(fw, host, port, injector=injector, on_ready=ready, until=until)

@@ -30,7 +30,9 @@ EXAMPLES = """\
   plan-tip send plan.json --dry-run
   plan-tip send plan.json --port /dev/ttyACM0
   plan-tip send plan.json --port socket://127.0.0.1:5555 --yes
-  plan-tip send --estop --port /dev/ttyACM0"""
+  plan-tip send --estop --port /dev/ttyACM0
+  plan-tip send plan.json --port socket://127.0.0.1:5555 --closed-loop --camera sim --yes
+  plan-tip send plan.json --port /dev/ttyACM0 --closed-loop --camera ./camera-folder"""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -51,6 +53,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "unfinished or a completed job of this plan")
     p.add_argument("--estop", action="store_true",
                    help="only send the emergency stop line to --port and exit")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="measure the bent part after every segment, learn this wire's bend "
+                        "per pinch and re-plan the rest (docs/closed_loop.md)")
+    p.add_argument("--camera", metavar="sim|DIR",
+                   help="closed loop: 'sim' = the virtual robot's camera (plan-tip "
+                        "firmware-sim serves it), or the folder a lab camera answers in")
+    p.add_argument("--camera-sigma", type=float, default=0.05, metavar="MM",
+                   help="closed loop: camera noise per point and axis the estimate assumes "
+                        "(default 0.05 mm; a frame file may state its own)")
+    p.add_argument("--camera-mode", choices=("3d", "plane"), default="3d",
+                   help="closed loop: 3d (x y z per joint) or plane (y z, one camera)")
+    p.add_argument("--camera-timeout", type=float, default=60.0, metavar="S",
+                   help="closed loop: seconds to wait for each camera frame (default 60)")
     p.add_argument("--secret-file", type=Path, metavar="FILE",
                    help=f"file holding the robot's shared secret (default ${SECRET_FILE_ENV}, "
                         f"else ${SECRET_ENV}); needed for socket:// to another machine and "
@@ -156,6 +171,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             bar.write(f"plan-tip send: {msg}", file=sys.stderr)
 
+    if args.closed_loop:
+        return _closed_loop(args, program, journal, log)
     try:
         report = send_program(program, lambda: open_port(args.port, args.baud), journal,
                               port_name=args.port, confirm=None if args.yes else _ask,
@@ -167,4 +184,48 @@ def run(args: argparse.Namespace) -> int:
     print(f"done: job {report.job}, {len(program.steps)} steps, "
           f"{len(program.pinch_ids)} pinches, {report.reconnects} reconnect(s)"
           + (f", resumed at step {report.first_ordinal}" if report.resumed else ""))
+    return 0
+
+
+def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log) -> int:
+    import numpy as np
+
+    from robot._camera import FolderCamera, default_sim_folder
+    from robot._closed_loop import send_closed_loop
+
+    if not args.camera:
+        raise RobotError("--closed-loop needs --camera sim (the virtual robot) or --camera DIR "
+                         "(the folder your camera program answers in)")
+    if not args.camera_sigma > 0:
+        raise RobotError("--camera-sigma must be > 0 (mm)")
+    if args.camera == "sim":
+        if not args.port.startswith("socket://"):
+            raise RobotError("--camera sim works with the virtual robot on socket://HOST:PORT "
+                             "(plan-tip firmware-sim --listen HOST:PORT)")
+        folder = default_sim_folder(args.port.removeprefix("socket://"))
+    else:
+        folder = Path(args.camera)
+    camera = FolderCamera(folder, timeout_s=args.camera_timeout, sigma_mm=args.camera_sigma,
+                          mode=args.camera_mode)
+    doc = program.plan.document
+    target = np.asarray(doc.get("target_points_mm") or doc["predicted_points_mm"], dtype=float)
+
+    def report(rep) -> None:
+        e = rep.posterior.to_dict()
+        log(f"segment {rep.segment}: bend {math.degrees(rep.measured_bend_rad):.2f} deg after "
+            f"{rep.pinches_on_segment} pinch(es); wire {e['theta_mean_deg']:.3f} +/- "
+            f"{e['theta_sd_deg']:.3f} deg/pinch, spread {e['sigma_p_mean_deg']:.2f} deg; "
+            f"predicted RMS {rep.predicted_rms_mm:.3f} mm; re-plan "
+            f"{1e3 * rep.replan_time_s:.0f} ms" + ("; one more pinch" if rep.extra_pinch else ""))
+
+    rep, job = send_closed_loop(
+        program, target, camera, lambda: open_port(args.port, args.baud), journal,
+        port_name=args.port, confirm=None if args.yes else _ask, log=log,
+        restart=args.restart, secret=load_secret(getattr(args, "secret_file", None)),
+        on_report=report)
+    done = job.ctrl.executed()
+    print(f"done (closed loop): job {rep.job}, {sum(done.counts)} pinches "
+          f"(plan {sum(program.plan.commands.counts)}), {rep.reconnects} reconnect(s); "
+          f"wire {math.degrees(job.ctrl.theta_rad):.3f} deg per pinch; counts "
+          f"{list(done.counts)}; journal {journal}.closed-loop.jsonl")
     return 0

@@ -1,0 +1,147 @@
+"""Camera sources for closed-loop shaping: the virtual robot's camera and a lab's camera.
+
+The host asks for a frame after the pinches of a segment, while the Stabilizer holds the
+wire; a source answers with a :class:`plancore.closed_loop.Measurement`: the joints of
+the bent part in the robot's lab frame (``docs/closed_loop.md``).
+
+- :class:`VirtualCamera`: in process, from a :class:`VirtualBenchHardware`'s true wire,
+  with Gaussian noise;
+- :class:`FolderCamera`: the file exchange a lab connects without Python: the host
+  writes ``request-NNNN.json``, the camera program answers ``frame-NNNN.json``;
+- :func:`serve_folder_camera`: the virtual robot's side of that exchange
+  (``plan-tip firmware-sim`` runs it, so ``--camera sim`` works across processes).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from plancore.closed_loop import Measurement, simulate_measurement
+from plancore.fileio import write_atomic
+
+from ._errors import RobotError
+
+
+class CameraError(RobotError):
+    """No usable frame from the camera (the message says what to check)."""
+
+
+def default_sim_folder(address: str) -> Path:
+    """The folder where the virtual robot at ``address`` (HOST:PORT) serves its camera."""
+    safe = "".join(ch if ch.isalnum() else "-" for ch in address)
+    return Path(tempfile.gettempdir()) / f"tipplan-sim-camera-{safe}"
+
+
+class VirtualCamera:
+    """Frames of the virtual bench's wire (lab frame) with noise ``sigma_mm``."""
+
+    def __init__(self, hardware: Any, sigma_mm: float = 0.05, mode: str = "3d",
+                 rng: np.random.Generator | None = None) -> None:
+        self.hardware, self.sigma_mm, self.mode = hardware, float(sigma_mm), mode
+        self.rng = rng if rng is not None else np.random.default_rng()
+
+    def measure(self, segments_bent: int, frame: int) -> Measurement:
+        wire = self.hardware.wire
+        if wire is None:
+            raise CameraError("virtual camera: no wire in the robot")
+        pts = wire.state.points
+        if pts.shape[0] - 1 != segments_bent:
+            raise CameraError(f"virtual camera: {pts.shape[0] - 1} segments protrude, the "
+                              f"host expects {segments_bent}")
+        return simulate_measurement(pts, self.sigma_mm, self.mode, self.rng)
+
+
+def request_path(folder: Path, frame: int) -> Path:
+    return folder / f"request-{frame:04d}.json"
+
+
+def frame_path(folder: Path, frame: int) -> Path:
+    return folder / f"frame-{frame:04d}.json"
+
+
+class FolderCamera:
+    """A camera behind a folder of files (``docs/closed_loop.md``, "Camera folder").
+
+    Parameters
+    ----------
+    folder : the exchange folder (created if missing)
+    timeout_s : how long to wait for a frame
+    sigma_mm : default noise per point and axis if a frame does not state it
+    sleep : injectable for tests
+    """
+
+    def __init__(self, folder: str | os.PathLike, *, timeout_s: float = 60.0,
+                 sigma_mm: float = 0.05, mode: str = "3d",
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        self.folder = Path(folder)
+        self.timeout_s, self.sigma_mm, self.mode, self.sleep = timeout_s, sigma_mm, mode, sleep
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise CameraError(f"camera folder {self.folder}: cannot create ({exc.strerror})"
+                              ) from None
+
+    def measure(self, segments_bent: int, frame: int) -> Measurement:
+        answer = frame_path(self.folder, frame)
+        if not answer.exists():  # a resumed job may find the frame already there
+            write_atomic(request_path(self.folder, frame), json.dumps(
+                {"format": "tipplan.camera-request", "version": 1, "frame": frame,
+                 "segments_bent": segments_bent, "mode": self.mode,
+                 "sigma_mm": self.sigma_mm}) + "\n")
+        waited = 0.0
+        while not answer.exists():
+            if waited >= self.timeout_s:
+                raise CameraError(f"no frame {answer.name} in {self.folder} after "
+                                  f"{self.timeout_s:g} s: is the camera program running and "
+                                  "watching that folder? (the job is saved: run the same "
+                                  "command again to continue)")
+            self.sleep(0.02)
+            waited += 0.02
+        try:
+            doc = json.loads(answer.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise CameraError(f"camera frame {answer}: unreadable ({exc}); write it atomically "
+                              "(to a temporary name, then rename)") from None
+        if not isinstance(doc, dict) or int(doc.get("frame", -1)) != frame:
+            raise CameraError(f"camera frame {answer}: expected a JSON object with frame = "
+                              f"{frame}")
+        try:
+            return Measurement(segments_bent, np.asarray(doc["points_mm"], dtype=float),
+                               float(doc.get("sigma_mm", self.sigma_mm)),
+                               str(doc.get("mode", self.mode)))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CameraError(f"camera frame {answer}: {exc}") from None
+
+
+def serve_folder_camera(folder: str | os.PathLike, hardware: Any, *, sigma_mm: float = 0.05,
+                        rng: np.random.Generator | None = None,
+                        stop: threading.Event | None = None, poll_s: float = 0.02) -> None:
+    """Answer camera requests in ``folder`` from the virtual bench (runs until ``stop``)."""
+    path = Path(folder)
+    path.mkdir(parents=True, exist_ok=True)
+    rng = rng if rng is not None else np.random.default_rng()
+    stop = stop or threading.Event()
+    while not stop.is_set():
+        for req in sorted(path.glob("request-*.json")):
+            try:
+                doc = json.loads(req.read_text(encoding="utf-8"))
+                frame = int(doc["frame"])
+                cam = VirtualCamera(hardware, sigma_mm, str(doc.get("mode", "3d")), rng)
+                meas = cam.measure(int(doc["segments_bent"]), frame)
+                body = {"format": "tipplan.camera-frame", "version": 1, "frame": frame,
+                        **meas.to_dict()}
+            except (OSError, ValueError, KeyError, RobotError) as exc:
+                body = {"frame": -1, "error": str(exc)}
+                frame = int(doc.get("frame", -1)) if isinstance(doc, dict) else -1
+            write_atomic(frame_path(path, frame), json.dumps(body) + "\n")
+            req.unlink(missing_ok=True)
+        stop.wait(poll_s)

@@ -1,0 +1,108 @@
+"""Closed-loop streaming over the virtual robot: camera frames, re-planned steps, a cut
+connection and a crashed host mid-job, each pinch applied exactly once."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+
+import plancore
+from plancore.closed_loop import ClosedLoopOptions
+from plancore.execution import ExecutionNoise
+from robot import (
+    FaultSpec,
+    HostCrashError,
+    LinkError,
+    LinkTimeouts,
+    ManualClock,
+    VirtualBench,
+    VirtualBenchHardware,
+    VirtualFirmware,
+)
+from robot._camera import FolderCamera, VirtualCamera
+from robot._closed_loop import send_closed_loop
+
+NOISE = ExecutionNoise(wire_theta_sigma_rad=math.radians(0.3),
+                       pinch_theta_sigma_rad=math.radians(0.5), roll_sigma_rad=math.radians(1))
+
+
+def _bench(profile, spec, seed=0, theta=None):
+    clock = ManualClock()
+    hw = VirtualBenchHardware(profile, NOISE, np.random.default_rng(seed),
+                              theta_per_pinch_rad=theta)
+    fw = VirtualFirmware(hw, clock=clock, rng=np.random.default_rng(seed + 1))
+    return VirtualBench(fw, spec, np.random.default_rng(seed + 2), clock), hw, clock
+
+
+def _target(prog):
+    return plancore.predict_shape(prog.plan.commands, prog.plan.calibration)
+
+
+def test_closed_loop_job_survives_cuts_and_a_host_crash(build, tmp_path):
+    prog = build.program(plancore.paper_shape("C"))
+    theta = prog.plan.calibration.theta_per_pinch_rad * 1.06  # the wire bends 6 % more
+    spec = FaultSpec(cut_after_steps=(7, 31, 58), host_crash_after_writes=(60,),
+                     drop_rate=0.002)
+    bench, hw, clock = _bench(prog.profile, spec, seed=3, theta=theta)
+    camera = VirtualCamera(hw, 0.05, "3d", np.random.default_rng(9))
+    journal = tmp_path / "plan.json.journal"
+    runs, job = 0, None
+    while runs < 20:
+        runs += 1
+        try:
+            report, job = send_closed_loop(prog, _target(prog), camera, bench.open_port,
+                                           journal, clock=clock,
+                                           timeouts=LinkTimeouts(window=2),
+                                           options=ClosedLoopOptions(),
+                                           rng=np.random.default_rng(runs))
+            break
+        except (HostCrashError, LinkError):
+            continue  # the user runs the same command again
+    assert job is not None and report.completed and runs > 1
+    wire_job = hw.wire.job
+    applied = [p.step_id for p in hw.pinches if p.job == wire_job]
+    assert all(c == 1 for c in Counter(applied).values())
+    pinch_slots = [s.id for s in job.steps.decided.values()
+                   if s.id.pinch > 0 and any(mv.axis == "X" for mv in s.moves)]
+    assert applied == sorted(pinch_slots, key=lambda sid: (sid.segment, sid.pinch))
+    # the loop learnt the wire and shaped it closer than the plan would have
+    assert job.ctrl.posterior.theta_mean_rad == pytest.approx(hw.wire.wire_theta_rad,
+                                                              abs=math.radians(0.4))
+    shape = hw.wire.shape()
+    err = np.linalg.norm(shape[1:] - _target(prog)[1:], axis=1)
+    assert err.mean() < 0.25
+
+
+def test_folder_camera_round_trip(tmp_path):
+    import json
+    import threading
+
+    from robot._camera import serve_folder_camera
+
+    class _Wire:
+        class state:  # noqa: N801 - a stand-in for WireProcessState
+            points = np.array([[0, 0, 0], [0, -0.25, 1.98], [0, -0.75, 3.9]], dtype=float)
+
+    class _Hw:
+        wire = _Wire()
+
+    stop = threading.Event()
+    t = threading.Thread(target=serve_folder_camera, args=(tmp_path, _Hw()),
+                         kwargs={"sigma_mm": 1e-9, "stop": stop}, daemon=True)
+    t.start()
+    try:
+        meas = FolderCamera(tmp_path, timeout_s=5).measure(2, 0)
+    finally:
+        stop.set()
+        t.join(5)
+    assert meas.points_mm == pytest.approx(_Wire.state.points[1:], abs=1e-6)
+    assert json.loads((tmp_path / "frame-0000.json").read_text())["frame"] == 0
+
+
+def test_folder_camera_times_out_with_a_clear_message(tmp_path):
+    cam = FolderCamera(tmp_path, timeout_s=0.05, sleep=lambda s: None)
+    with pytest.raises(Exception, match="is the camera program running"):
+        cam.measure(1, 0)
