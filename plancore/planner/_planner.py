@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -53,9 +53,13 @@ from ._rounding import (
     snap_to_grid,
     sum_up_counts,
 )
+from ._search import EFFORTS, search_counts
 from ._target import PreparedTarget, prepare_target, rotation_to_z
 
 ALIGN_MODES = ("base", "rigid")
+# "legacy": the rounding of issue 3 (screened box, linearised local search), kept as a
+# baseline; "default" and "thorough": the beam search of :mod:`._search`
+EFFORT_MODES = ("legacy", *EFFORTS)
 # a relaxed start this good (mm^2, RMS 1e-9 mm) is an exact fit: skip the other starts
 _EXACT_FIT_COST = 1e-18
 # best count vectors of the search that are re-polished with the lumen penalty
@@ -97,6 +101,12 @@ class PlannerOptions:
         absolute in the target's frame.
     rigid_rounds : int
         Alternations of NLP / polish and rigid fit for ``align="rigid"``.
+    effort : {"default", "thorough", "legacy"}
+        Count search: "default" a base-first beam search with relaxed completions and
+        local pinch moves (:mod:`._search`); "thorough" the same with wider beams, more
+        restarts and a deeper polish (up to about 2 s per n = 10 plan); "legacy" the
+        rounding of the first planner (the screened box and the linearised local search,
+        tuned by the options above), kept for comparison.
     nlp : NlpOptions
     """
 
@@ -113,6 +123,7 @@ class PlannerOptions:
     exact_starts: int = 3
     free_gauge: bool = True
     rigid_rounds: int = 30
+    effort: str = "default"
     nlp: NlpOptions = field(default_factory=NlpOptions)
 
     def __post_init__(self) -> None:
@@ -123,6 +134,8 @@ class PlannerOptions:
         check_int("options.max_moves", self.max_moves, low=0)
         check_int("options.deep_candidates", self.deep_candidates, low=0)
         check_int("options.deep_starts", self.deep_starts, low=1)
+        if self.effort not in EFFORT_MODES:
+            raise fail("options.effort", self.effort, " or ".join(EFFORT_MODES))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -382,6 +395,8 @@ class _Run:
         rolls, mags = bend_vectors_to_commands(u)
         rolls = fill_undefined_rolls(rolls, mags)
         naive = naive_counts(mags, self.m)
+        if opt.effort != "legacy":
+            return self.search(problem, mags, rolls, naive)
         pool = [naive, sum_up_counts(mags, self.m),
                 *box_candidates(problem, mags, rolls, max_free=opt.screen_free,
                                 keep=opt.screen_keep)]
@@ -423,6 +438,25 @@ class _Run:
         self.pool = list(seen.values())
         best = self.refine(problem, min(seen.values(), key=lambda c: c.cost))
         return best, naive_polished, rolls
+
+    def search(self, problem: Problem, mags: np.ndarray, rolls: np.ndarray,
+               naive: np.ndarray) -> tuple[Candidate, Candidate, np.ndarray]:
+        """Count search of :mod:`._search`; naive rounding + polish competes too."""
+        opt = self.opt
+        naive_polished = polish_many(problem, [naive], [rolls], self.rng,
+                                     starts=opt.polish_starts, jitter=opt.roll_jitter_rad,
+                                     max_iter=12)[0]
+        if naive_polished.cost <= _EXACT_FIT_COST:  # an exact fit cannot be improved on
+            self.candidates += 1
+            self.pool = [naive_polished]
+            return self.refine(problem, naive_polished), naive_polished, rolls
+        ranked, evaluated, moves = search_counts(problem, mags, rolls, self.rng,
+                                                 EFFORTS[opt.effort],
+                                                 extra=[naive_polished])
+        self.candidates += evaluated
+        self.moves = moves
+        self.pool = ranked  # the lumen stage re-polishes the best few of these
+        return self.refine(problem, ranked[0]), naive_polished, rolls
 
     def refine(self, problem: Problem, cand: Candidate) -> Candidate:
         """Polish one candidate to full precision from its own rolls."""
@@ -667,8 +701,11 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
              exact: bool = False, rng: np.random.Generator | None = None,
              options: PlannerOptions | None = None,
              provenance: dict[str, Any] | None = None, lumen: Lumen | None = None,
-             free_feeds: bool = False) -> PlanResult:
+             free_feeds: bool = False, effort: str | None = None) -> PlanResult:
     """Plan a tip shape in one call; see :meth:`Planner.plan` for the parameters.
+
+    ``effort`` ("default", "thorough" or "legacy", see :class:`PlannerOptions`)
+    overrides ``options.effort``.
 
     Examples
     --------
@@ -680,6 +717,8 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
     >>> plan.counts
     (1, 1, 1, 1, 1, 1, 1, 1, 1, 1)
     """
+    if effort is not None:
+        options = replace(PlannerOptions() if options is None else options, effort=effort)
     return Planner(calibration, limits, options).plan(
         target_points_mm, segment_length_mm=segment_length_mm, wire=wire, align=align,
         shaft_direction=shaft_direction, joints=joints, exact=exact, rng=rng,
