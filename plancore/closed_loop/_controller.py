@@ -48,6 +48,9 @@ class ClosedLoopOptions:
         least squares, the default: the term is the open-loop variance and overstates
         what later segments cannot correct; 1 = expected squared error without
         feedback). A corrective pinch is always charged its own full variance.
+    terminal_variance : charge the re-plan with the variance of the segment bent last
+        (at the base: its scatter swings the whole tip and nothing can correct it),
+        weighted 1; independent of ``variance_weight``
     lm_iterations, count_rounds : effort of the re-plan
     """
 
@@ -55,6 +58,7 @@ class ClosedLoopOptions:
     spread_prior: SpreadPrior = field(default_factory=SpreadPrior)
     max_extra_pinches: int = 2
     variance_weight: float = 0.0
+    terminal_variance: bool = False
     lm_iterations: int = 12
     count_rounds: int = 4
 
@@ -68,7 +72,8 @@ class ClosedLoopOptions:
                 "spread_prior_median_deg": math.degrees(self.spread_prior.median_rad),
                 "spread_prior_log_sd": self.spread_prior.log_sd,
                 "max_extra_pinches": self.max_extra_pinches,
-                "variance_weight": self.variance_weight}
+                "variance_weight": self.variance_weight,
+                "terminal_variance": self.terminal_variance}
 
 
 @dataclass(frozen=True)
@@ -306,13 +311,16 @@ class ClosedLoopController:
     def _replan(self, distal: np.ndarray) -> ReplanResult:
         j = self.k + 1
         w = math.sqrt(self.options.variance_weight)
+        last = self.options.terminal_variance and self.options.variance_weight == 0
+        if last:
+            w = 1.0
         return replan_remaining(
             self.target, distal, self.feeds[j:], self.rolls[j:], self.counts[j:],
             theta_rad=self.theta_rad, max_pinches=self.limits.max_pinches,
             sigma_p_rad=w * self.posterior.sigma_mean_rad,
             sigma_r_rad=w * self.options.roll_sigma_rad,
             roll_step_rad=self.limits.roll_step_rad, lm_iterations=self.options.lm_iterations,
-            max_rounds=self.options.count_rounds)
+            max_rounds=self.options.count_rounds, last_only=last)
 
     def _extra_pinch_variance(self, plan: ReplanResult, distal: np.ndarray,
                               roll: float) -> float:

@@ -63,7 +63,8 @@ class ReplanResult:
 
 class _Problem:
     def __init__(self, target: np.ndarray, distal: np.ndarray, feeds: np.ndarray,
-                 theta: float, sigma_p: float, sigma_r: float) -> None:
+                 theta: float, sigma_p: float, sigma_r: float, last_only: bool = False) -> None:
+        self.last_only = last_only
         self.target = target
         self.distal = distal
         self.feeds = feeds
@@ -93,9 +94,13 @@ class _Problem:
             return np.zeros(b)
         r0 = self.residuals(rolls, counts)
         out = np.zeros(b)
+        # last_only: the segment bent last (at the base) is the one no later segment
+        # can correct; the others' scatter is mostly taken out by the loop
+        keep = np.zeros(r) if self.last_only else np.ones(r)
+        keep[-1] = 1.0
         if self.sigma_r > 0:
             jr = self.jac_rolls(rolls, counts, r0)
-            out += self.sigma_r**2 * np.sum(jr**2, axis=(1, 2))
+            out += self.sigma_r**2 * np.sum(jr**2 * keep[None, None, :], axis=(1, 2))
         if self.sigma_p > 0:
             bends = counts * self.theta
             pert = bends[:, None, :] + _FD_STEP * np.eye(r)[None]
@@ -104,7 +109,7 @@ class _Problem:
                           self.distal)
             res = (pts[:, 1:] - self.target[None, 1:]).reshape(b, r, -1)
             jt = (res - r0[:, None, :]) / _FD_STEP  # (B, r, 3n)
-            out += self.sigma_p**2 * np.sum(counts * np.sum(jt**2, axis=2), axis=1)
+            out += self.sigma_p**2 * np.sum(keep * counts * np.sum(jt**2, axis=2), axis=1)
         return out
 
 
@@ -146,7 +151,7 @@ def replan_remaining(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.
                      rolls0_rad: np.ndarray, counts0: np.ndarray, *, theta_rad: float,
                      max_pinches: int, sigma_p_rad: float = 0.0, sigma_r_rad: float = 0.0,
                      roll_step_rad: float = 0.0, lm_iterations: int = 12,
-                     max_rounds: int = 4) -> ReplanResult:
+                     max_rounds: int = 4, last_only: bool = False) -> ReplanResult:
     """Re-plan segments j+1..n with the bent part ``distal_mm`` fixed.
 
     Parameters
@@ -161,6 +166,7 @@ def replan_remaining(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.
     sigma_p_rad, sigma_r_rad : float, rad, pinch and roll scatter for the variance term
     roll_step_rad : float, rad, roll grid (0 = continuous)
     lm_iterations, max_rounds : effort of the roll polish and of the count search
+    last_only : charge the variance of the last (base) segment only
 
     Returns
     -------
@@ -172,7 +178,7 @@ def replan_remaining(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.
     feeds = np.asarray(feeds_mm, dtype=float)
     r = feeds.size
     prob = _Problem(target, distal, feeds, float(theta_rad), float(sigma_p_rad),
-                    float(sigma_r_rad))
+                    float(sigma_r_rad), last_only)
     rolls = np.asarray(rolls0_rad, dtype=float).reshape(1, r).copy()
     counts = np.clip(np.asarray(counts0, dtype=float).reshape(1, r), 0, max_pinches)
     rolls, cost = _polish(prob, rolls, counts, lm_iterations)

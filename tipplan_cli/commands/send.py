@@ -171,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             bar.write(f"plan-tip send: {msg}", file=sys.stderr)
 
-    if args.closed_loop:
+    if getattr(args, "closed_loop", False):  # plan --send builds its own namespace
         return _closed_loop(args, program, journal, log)
     try:
         report = send_program(program, lambda: open_port(args.port, args.baud), journal,
