@@ -22,12 +22,15 @@ from plancore import Calibration, HardwareLimits, Wire
 from plancore.fileio import write_atomic
 from plancore.planner import PlanResult, plan_tip
 
+from .outfolder import OutputFolder
+
 # export format -> file name of the compiled sequence
 SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequence.ybc.csv",
                   "firmware": "sequence.firmware.txt", "json": "sequence.json"}
 
 
-# every file a run may write (stale ones from an earlier run in the same folder are removed)
+# every file a run may write, checked before the work (OutputFolder.check); stale ones
+# of an earlier run are removed if the folder's manifest says the tool wrote them
 OUTPUT_FILES = ("plan.json", *SEQUENCE_FILES.values(), "target.csv", "centerlines.csv",
                 "centerlines.vtp", "report_vessel_path.png", "report_target_vs_plan.png",
                 "report_segment_errors.png")
@@ -177,12 +180,54 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                   figures: bool = True) -> dict[str, Path]:
     """Write plan.json, the sequence, target/centerline files and the report figures.
 
-    Every file is written atomically; returns name -> path (also kept in ``result``).
+    Every file is written atomically through :class:`tipplan_cli.outfolder.OutputFolder`
+    (``out / name`` claims the name): the folder's manifest lists what the run wrote, a
+    file the tool did not write is never replaced or removed, and a killed run is told
+    apart from a complete one. Returns name -> path (also kept in ``result``).
+
+    Raises
+    ------
+    OutputFolderError
+        ``out_dir`` is unusable, or holds a file at one of the output names that the tool
+        did not write (checked before anything is written).
     """
+
+    folder = OutputFolder(out_dir)
+    folder.check(planned_outputs(anatomy=result.target is not None, fmt=fmt, figures=figures,
+                                 sequence=result.program is not None))
+    with folder as out:
+        return _write_files(result, out, fmt, figures)
+
+
+def planned_outputs(*, anatomy: bool, fmt: str = "csv", figures: bool = True,
+                    sequence: bool = True) -> list[str]:
+    """The files a run writes: ``anatomy`` (a vessel target, not a point file), the
+    sequence ``fmt``, ``figures``; files added to :func:`write_outputs` belong here too."""
+    names = ["plan.json", "target.csv"]
+    if sequence:
+        names.append(SEQUENCE_FILES[fmt])
+    if anatomy:
+        names += ["centerlines.csv", "centerlines.vtp"]
+    if figures:
+        names += ["report_target_vs_plan.png", "report_segment_errors.png"]
+        if anatomy:
+            names.append("report_vessel_path.png")
+    return names
+
+
+def check_output_folder(out_dir: str | Path, names: list[str],
+                        inputs: dict[str, Any] | None = None) -> None:
+    """Refuse an unusable ``--out`` before any work (see :class:`OutputFolder.check`):
+    ``names`` from :func:`planned_outputs`; ``inputs``: option -> input file, so that a
+    run never replaces its own input."""
+    OutputFolder(out_dir, inputs=inputs).check(names)
+
+
+def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
+                 ) -> dict[str, Path]:
     import robot
     from plancore import dumps_plan
 
-    out = Path(out_dir)
     files: dict[str, Path] = {}
     files["plan"] = write_atomic(out / "plan.json", dumps_plan(result.document))
     if result.program is not None:
@@ -201,11 +246,7 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                 out / "centerlines.vtp", result.target.centerlines)
     if figures:
         files.update(_figures(result, out))
-    # an earlier run's outputs that this run did not rewrite would be mistaken for its own
-    written = {p.name for p in files.values()}
-    for name in OUTPUT_FILES:
-        if name not in written:
-            (out / name).unlink(missing_ok=True)
+    # files of an earlier run that this run did not rewrite are removed by the folder
     result.files = files
     return files
 

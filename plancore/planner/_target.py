@@ -84,8 +84,9 @@ class PreparedTarget:
 def load_target_csv(path: str | os.PathLike) -> np.ndarray:
     """Read a target polyline from a CSV file with columns x, y, z in mm.
 
-    A header line is optional; if present it must name the columns x, y and z (any
-    order, case-insensitive; other columns are ignored). Blank lines and lines starting
+    A header line is optional; if present it must name the columns x, y and z, or
+    x_mm, y_mm and z_mm as plan-tip writes them (any order, case-insensitive; other
+    columns are ignored). Blank lines and lines starting
     with ``#`` are skipped. Separators: comma (whitespace around values is allowed).
 
     Returns
@@ -114,11 +115,13 @@ def load_target_csv(path: str | os.PathLike) -> np.ndarray:
     columns = (0, 1, 2)
     first_line, first = rows[0]
     if not _all_numbers(first):
-        names = [c.lower() for c in first]
+        # x or x_mm (the tool's own target.csv says x_mm,y_mm,z_mm)
+        names = [c.lower().removesuffix("_mm") for c in first]
         if not {"x", "y", "z"} <= set(names):
             raise TargetError(
                 f"target {p}, line {first_line}: header {first!r} must name the columns "
-                "x, y, z (or leave the header out and give three numbers per line)")
+                "x, y, z or x_mm, y_mm, z_mm (or leave the header out and give three numbers "
+                "per line)")
         columns = (names.index("x"), names.index("y"), names.index("z"))
         rows = rows[1:]
         width = len(names)

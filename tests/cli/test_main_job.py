@@ -153,17 +153,21 @@ def test_what_if_limits_keep_the_feed_grid_and_stale_files_go(tmp_path, capsys):
     f = tmp_path / "hook.csv"
     f.write_text("\n".join(",".join(f"{v:.9f}" for v in p) for p in pts) + "\n")
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "report_vessel_path.png").write_bytes(b"old run")
+    # an earlier run in the folder wrote a sequence; a user's file sits beside it
+    assert main(["--target", str(f), "--out", str(out), "--no-report"]) == 0
+    assert (out / "sequence.csv").exists()
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
     # 6 pinches: more than the profile's 4, so the plan is written but not compiled
-    assert main(["--target", str(f), "--max-pinches", "6", "--out", str(out)]) == 0
+    assert main(["--target", str(f), "--max-pinches", "6", "--out", str(out),
+                 "--no-report"]) == 0
     text = capsys.readouterr().out
     assert "not compiled" in text
     doc = json.loads((out / "plan.json").read_text(encoding="utf-8"))
     assert doc["commands"]["counts"] == [6] * 5
     assert doc["limits"]["feed_step_mm"] == pytest.approx(1 / 320)
-    assert not (out / "sequence.csv").exists()
-    assert not (out / "report_vessel_path.png").exists()  # stale file of another run
+    assert not (out / "sequence.csv").exists()  # the earlier run's, stale: removed
+    assert (out / "notes.txt").read_text() == "mine"  # not the tool's: kept
 
 
 def test_a_target_in_metres_gets_a_units_hint(tmp_path, capsys):

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from plancore.fileio import write_atomic
 from robot import FORMATS, check_plan, compile_plan, export_program, load_profile, read_plan
+from tipplan_cli.outfolder import OutputFolderError, check_output_file, remove_stale_temps
 
 NAME = "export"
 HELP = "export a plan: csv, lra/ybc bending table, firmware command text, or sealed json"
@@ -28,6 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.out is not None:  # before any work: a folder, the plan itself, unwritable
+        check_output_file(args.out, protect=[args.plan])
     profile = load_profile(args.profile)
     checked = check_plan(read_plan(args.plan), profile, force=args.force)
     for w in checked.warnings:
@@ -36,6 +39,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         sys.stdout.write(text)
     else:
-        write_atomic(args.out, text)
+        remove_stale_temps(args.out.parent, [args.out.name])  # left by a killed export
+        try:
+            write_atomic(args.out, text)
+        except OSError as exc:
+            raise OutputFolderError(f"--out {args.out}: cannot write ({exc.strerror})") from None
         print(f"wrote {args.out} ({args.format})", file=sys.stderr)
     return 0

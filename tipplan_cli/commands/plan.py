@@ -174,6 +174,13 @@ def _send(args: argparse.Namespace, plan_path: Path) -> int:
 def run(args: argparse.Namespace) -> int:
     if args.send and args.json:
         raise InvalidValueError("--send asks before bending; it does not go with --json")
+    # a bad --out, or a file there the run would replace (its own input, a user's file),
+    # is refused before any work
+    names = pipeline.planned_outputs(anatomy=args.target is None, fmt=args.format,
+                                     figures=not args.no_report)
+    pipeline.check_output_folder(args.out, names, inputs={
+        "--target": args.target, "--vessel": args.vessel, "--landmarks": args.landmarks,
+        "--centerlines": args.centerlines, "--profile": args.profile})
     result = result_from_args(args)
     files = pipeline.write_outputs(result, args.out, fmt=args.format,
                                    figures=not args.no_report)
