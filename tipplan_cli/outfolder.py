@@ -22,6 +22,7 @@ Only stdlib; nothing here knows what the files contain.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -55,6 +56,13 @@ def _sha256(path: Path) -> str | None:
     except OSError:
         return None
     return h.hexdigest()
+
+
+def _valid_name(name: str) -> bool:
+    """A relative path inside the folder: no absolute path, no '..', no backslash."""
+    parts = name.split("/")
+    return (bool(name) and "\\" not in name and not name.startswith("/")
+            and all(part not in ("", ".", "..") for part in parts))
 
 
 def read_manifest(folder: str | os.PathLike) -> dict[str, Any] | None:
@@ -177,7 +185,7 @@ class OutputFolder:
         if doc is None:
             return {}
         return {str(k): (v if isinstance(v, str) else None) for k, v in doc["files"].items()
-                if isinstance(k, str) and "/" not in k and k not in ("", ".", "..")}
+                if isinstance(k, str) and _valid_name(k)}
 
     def _may_replace(self, name: str, owned: dict[str, str | None]) -> bool:
         p = self.root / name
@@ -234,6 +242,8 @@ class OutputFolder:
                                     f"({exc.strerror})") from None
         self._old = self._owned()
         remove_stale_temps(self.root)
+        for sub in {(self.root / n).parent for n in self._old} - {self.root}:
+            remove_stale_temps(sub)
         # from here on a reader sees a partial run until the final manifest is written
         self._pending = dict(self._old)
         self._write_manifest(self._pending, complete=False)
@@ -244,17 +254,37 @@ class OutputFolder:
         """Claim ``name`` for this run and return where to write it (atomically)."""
         if not self._open:
             raise RuntimeError("OutputFolder.path outside 'with folder:'")
-        if "/" in name or "\\" in name or name in ("", ".", "..", MANIFEST):
-            raise ValueError(f"output name {name!r}: a plain file name is required")
+        if not _valid_name(name) or name == MANIFEST:
+            raise ValueError(f"output name {name!r}: a relative path inside the folder "
+                             "(a/b.txt) is required")
         if name not in self._written:
             if not self._may_replace(name, self._old):
                 self.check([name])  # raises with the right message
+            (self.root / name).parent.mkdir(parents=True, exist_ok=True)
             self._written.append(name)
             # listed before it is written, as "being written" (its old hash no longer
             # holds): a run killed now leaves a manifest that still owns the file
             self._pending[name] = None
             self._write_manifest(self._pending, complete=False)
         return self.root / name
+
+    def __fspath__(self) -> str:
+        """The folder's path: code that takes ``Path(out)`` writes there; hand what it
+        wrote to :meth:`adopt`."""
+        return os.fspath(self.root)
+
+    def adopt(self, paths: Iterable[str | os.PathLike]) -> None:
+        """Claim files that code handed the plain path wrote inside the folder (after
+        the fact: :meth:`check` with their names beforehand is what protects a user's
+        file at those names)."""
+        root = self.root.resolve()
+        for p in paths:
+            try:
+                rel = Path(p).resolve().relative_to(root).as_posix()
+            except ValueError:
+                continue  # outside the folder: not ours to track
+            if rel not in self._written:
+                self._written.append(rel)
 
     def __truediv__(self, name: str) -> Path:
         """``folder / "report.png"``: :meth:`path`, so code written for a plain folder
@@ -287,4 +317,8 @@ class OutputFolder:
                     p.unlink()
                 except OSError:
                     files[name] = _sha256(p)
+                    continue
+                if p.parent != self.root:
+                    with contextlib.suppress(OSError):  # only if empty: never a user's file
+                        p.parent.rmdir()
         self._write_manifest({k: v for k, v in files.items() if v is not None}, complete=True)

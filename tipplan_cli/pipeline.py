@@ -33,7 +33,9 @@ SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequ
 # of an earlier run are removed if the folder's manifest says the tool wrote them
 OUTPUT_FILES = ("plan.json", *SEQUENCE_FILES.values(), "target.csv", "centerlines.csv",
                 "centerlines.vtp", "report_vessel_path.png", "report_target_vs_plan.png",
-                "report_segment_errors.png")
+                "report_segment_errors.png", "report.html", "slicer/target_window.mrk.json",
+                "slicer/planned_tip.mrk.json", "slicer/narrowest_point.mrk.json",
+                "slicer/planned_wire.stl")
 
 
 @dataclass
@@ -209,9 +211,11 @@ def planned_outputs(*, anatomy: bool, fmt: str = "csv", figures: bool = True,
     if anatomy:
         names += ["centerlines.csv", "centerlines.vtp"]
     if figures:
-        names += ["report_target_vs_plan.png", "report_segment_errors.png"]
+        names += ["report_target_vs_plan.png", "report_segment_errors.png", "report.html"]
         if anatomy:
-            names.append("report_vessel_path.png")
+            names += ["report_vessel_path.png", "slicer/target_window.mrk.json",
+                      "slicer/planned_tip.mrk.json", "slicer/narrowest_point.mrk.json",
+                      "slicer/planned_wire.stl"]
     return names
 
 
@@ -246,6 +250,12 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
                 out / "centerlines.vtp", result.target.centerlines)
     if figures:
         files.update(_figures(result, out))
+        from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
+
+        views = write_plan_views(out, result.plan, target=result.target,
+                                 planned_patient_mm=result.planned_patient, fit=result.fit)
+        out.adopt(views.values())  # written from the folder's path: list them too
+        files.update(views)
     # files of an earlier run that this run did not rewrite are removed by the folder
     result.files = files
     return files
