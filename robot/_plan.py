@@ -74,7 +74,8 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     plancore.PlanFormatError
         Bad structure, version or checksum.
     PlanRefusedError
-        Another profile or calibration (unless ``force``), or commands outside limits.
+        Another profile or calibration, or a plan marked as leaving the vessel (its
+        ``lumen`` not feasible), unless ``force``; or commands outside limits.
     """
     verify(document)
     try:
@@ -87,6 +88,7 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     mismatches: list[str] = []
     mismatches += _profile_mismatch(document, profile)
     mismatches += _limits_mismatch(limits, profile)
+    mismatches += _lumen_mismatch(document)
     level, cal_msg = _match_pinch_level(calibration, profile)
     if cal_msg:
         mismatches.append(cal_msg)
@@ -104,6 +106,19 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     return CheckedPlan(document=document, wire=wire, calibration=calibration,
                        limits=limits, commands=commands, pinch_level=level,
                        warnings=tuple(mismatches))
+
+
+def _lumen_mismatch(document: dict[str, Any]) -> list[str]:
+    """A plan whose planner found no shape inside the vessel (field ``lumen``)."""
+    lumen = document.get("lumen")
+    if not isinstance(lumen, dict) or lumen.get("feasible", True) is not False:
+        return []
+    narrow = lumen.get("narrowest") or {}
+    return [f"no plan stays inside the vessel: the planned tip comes within "
+            f"{lumen.get('min_clearance_mm', float('nan')):.3f} mm of the wall (required "
+            f"{lumen.get('required_clearance_mm', float('nan')):.3f} mm) at "
+            f"{narrow.get('s_mm', float('nan')):.1f} mm along the tip (segment "
+            f"{narrow.get('segment', '?')})"]
 
 
 def _profile_mismatch(document: dict[str, Any], profile: RobotProfile) -> list[str]:

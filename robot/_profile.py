@@ -77,6 +77,18 @@ _SPEC: dict[str, dict[str, tuple[Any, float | None, float | None, bool]]] = {
         "feed_max_mm": (_NUM, 0.0, None, True),
     },
 }
+# optional sections: their keys may be left out (defaults below)
+_OPTIONAL_SPEC: dict[str, dict[str, tuple[Any, float | None, float | None, bool]]] = {
+    "wire": {
+        "name": (str, None, None, False),
+        "diameter_mm": (_NUM, 0.05, 5.0, False),
+        "tip_length_mm": (_NUM, 0.5, 500.0, False),
+        "clearance_margin_mm": (_NUM, 0.0, 5.0, False),
+    },
+}
+# the paper's wire (ARROW Marked Spring, 0.64 mm, 20 mm tip) and the planner's margin
+WIRE_DEFAULTS = {"name": "ARROW Marked Spring guidewire", "diameter_mm": 0.64,
+                 "tip_length_mm": 20.0, "clearance_margin_mm": 0.05}
 _LEVEL_SPEC: dict[str, tuple[Any, float | None, float | None, bool]] = {
     "beta_deg": (_NUM, *SERVO_RANGE_DEG, True),
     "theta_per_pinch_deg": (_NUM, 0.0, 180.0, False),
@@ -185,6 +197,26 @@ class RobotProfile:
     def default_pinch_level(self) -> PinchLevel:
         return self.pinch_levels[int(self.settings["carriage"].get("default_pinch_level", 0))]
 
+    # -- the wire it shapes -----------------------------------------------------------
+    def wire_setting(self, key: str) -> Any:
+        """A ``[wire]`` value (diameter_mm, tip_length_mm, clearance_margin_mm, name),
+        the paper's wire where the profile leaves it out."""
+        return self.settings.get("wire", {}).get(key, WIRE_DEFAULTS[key])
+
+    @property
+    def wire_diameter_mm(self) -> float:
+        return float(self.wire_setting("diameter_mm"))
+
+    @property
+    def tip_length_mm(self) -> float:
+        """Shapeable tip length of the wire, mm."""
+        return float(self.wire_setting("tip_length_mm"))
+
+    @property
+    def clearance_margin_mm(self) -> float:
+        """Clearance the planned tip keeps from the vessel wall beyond the wire radius, mm."""
+        return float(self.wire_setting("clearance_margin_mm"))
+
     # -- what the planner sees --------------------------------------------------------
     def hardware_limits(self) -> HardwareLimits:
         """plancore's limits value: max pinches, roll grid, feed range, roll travel."""
@@ -235,16 +267,21 @@ def parse_profile(text: str, source: str = "<text>") -> RobotProfile:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ProfileError(f"profile {source}: not valid TOML ({exc})") from None
-    unknown = sorted(set(raw) - set(_SPEC))
+    unknown = sorted(set(raw) - set(_SPEC) - set(_OPTIONAL_SPEC))
     if unknown:
         raise ProfileError(f"profile {source}: unknown section(s) {unknown}; "
-                           f"allowed: {sorted(_SPEC)}")
+                           f"allowed: {sorted(set(_SPEC) | set(_OPTIONAL_SPEC))}")
     settings: dict[str, Any] = {}
     for section, spec in _SPEC.items():
         table = raw.get(section)
         if not isinstance(table, dict):
             raise ProfileError(f"profile {source}: missing section [{section}]")
         settings[section] = _check_table(source, section, table, spec)
+    for section, spec in _OPTIONAL_SPEC.items():
+        if section in raw:
+            if not isinstance(raw[section], dict):
+                raise ProfileError(f"profile {source}: [{section}] must be a table")
+            settings[section] = _check_table(source, section, raw[section], spec)
     levels_raw = settings["carriage"]["pinch_levels"]
     if not levels_raw:
         raise ProfileError(f"profile {source}: [[carriage.pinch_levels]] needs at least one "

@@ -47,7 +47,11 @@ MapFn = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
 ProgressFn = Callable[[int], Any]
 
 ROUND_TRIP_SHAPES = ("C", "S", "Angled", "Hook", "Helix")
-PHANTOM_PATHS = ("ica_pcom", "ica_mca", "ica_aca", "ica-r_pcom-r", "ica-r_mca-r", "ica-r_aca-r")
+# every named path of the phantom, both sides: ICA to each branch, basilar to PCA
+PHANTOM_PATHS = tuple(
+    [f"ica{s}_{b}{s}" for s in ("", "-r")
+     for b in ("pcom", "mca", "aca", "pca", "ophthalmic", "acha")]
+    + ["basilar_pca", "basilar_pca-r"])
 # the real meshes of ../shared/data/meshes and their units (the README there says which)
 REAL_MESH_UNITS = {
     "cerebral_ica_tree.stl": "mm",
@@ -176,10 +180,15 @@ def _anatomy(task: _AnatomyTask) -> dict[str, Any]:
         return {**row, "status": "refused", "reason": str(exc)}
     plan, fit = result.plan, result.fit
     e = plan.errors
+    free = plan.extras.get("unconstrained", {})
     return {**row, "status": "ok", "n": plan.n, "counts": list(plan.counts),
+            "feeds_mm": list(plan.feeds_mm),
             "min_mm": e.min, "max_mm": e.max, "mean_mm": e.mean, "rms_mm": e.rms,
             "relaxed_rms_mm": plan.relaxed_rms_mm,
             "min_clearance_mm": fit.min_clearance_mm, "penetrates": bool(fit.penetrates),
+            "feasible": plan.feasible,
+            "unconstrained_rms_mm": free.get("rms_mm"),
+            "unconstrained_min_clearance_mm": free.get("min_clearance_mm"),
             "wall_time_s": time.perf_counter() - t0, "plan_time_s": plan.wall_time_s}
 
 
@@ -236,22 +245,36 @@ def format_round_trips(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _f(v: float | None, width: int = 7, prec: int = 3) -> str:
+    return f"{'-':>{width}}" if v is None else f"{v:{width}.{prec}f}"
+
+
 def format_anatomy(rows: list[dict[str, Any]]) -> str:
-    lines = [f"{'case':<44} {'n':>3} {'min-max [mm]':>13} {'mean':>6} {'RMS':>6} "
-             f"{'clear.':>7} {'wall':>5} {'time s':>6}", "-" * 99]
+    """Per path: RMS and min clearance along the whole wire without and with the lumen
+    constraint, wall penetration and plan time (constrained plan)."""
+    lines = [f"{'case':<44} {'n':>3} {'RMS free':>8} {'RMS lumen':>9} {'clear free':>10} "
+             f"{'clear lumen':>11} {'wall':>5} {'plan s':>7}", "-" * 104]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"{r['case']:<44} refused: {r['reason'][:60]}")
             continue
-        lines.append(f"{r['case']:<44} {r['n']:>3} {r['min_mm']:6.3f}-{r['max_mm']:<6.3f} "
-                     f"{r['mean_mm']:6.3f} {r['rms_mm']:6.3f} {r['min_clearance_mm']:7.3f} "
-                     f"{'HIT' if r['penetrates'] else 'ok':>5} {r['wall_time_s']:6.1f}")
+        wall = "HIT" if r["penetrates"] else ("ok" if r.get("feasible", True) else "tight")
+        lines.append(f"{r['case']:<44} {r['n']:>3} {_f(r.get('unconstrained_rms_mm'), 8)} "
+                     f"{r['rms_mm']:9.3f} {_f(r.get('unconstrained_min_clearance_mm'), 10)} "
+                     f"{r['min_clearance_mm']:11.3f} {wall:>5} {r['plan_time_s']:7.2f}")
     ok = [r for r in rows if r["status"] == "ok"]
     if ok:
-        lines.append("-" * 92)
-        lines.append(f"{'mean over ' + str(len(ok)) + ' targets':<44} {'':>3} {'':>13} "
-                     f"{np.mean([r['mean_mm'] for r in ok]):6.3f} "
-                     f"{np.mean([r['rms_mm'] for r in ok]):6.3f}")
+        lines.append("-" * 104)
+        free = [r["unconstrained_rms_mm"] for r in ok if r.get("unconstrained_rms_mm") is not None]
+        lines.append(f"{'mean over ' + str(len(ok)) + ' targets':<44} {'':>3} "
+                     f"{_f(float(np.mean(free)) if free else None, 8)} "
+                     f"{np.mean([r['rms_mm'] for r in ok]):9.3f}")
+        phantom = [r["plan_time_s"] for r in ok if r["mesh"].startswith("phantom")]
+        hits = sum(bool(r["penetrates"]) for r in ok)
+        lines.append(f"wall penetrations: {hits} of {len(ok)}; median plan time "
+                     + (f"{np.median(phantom):.2f} s on the {len(phantom)} phantom paths, "
+                        if phantom else "")
+                     + f"{np.median([r['plan_time_s'] for r in ok]):.2f} s over all")
     return "\n".join(lines)
 
 

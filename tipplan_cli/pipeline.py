@@ -20,7 +20,7 @@ import numpy as np
 
 from plancore import Calibration, HardwareLimits, Wire
 from plancore.fileio import write_atomic
-from plancore.planner import PlanResult, plan_tip
+from plancore.planner import PlanResult, choose_segments, plan_tip
 
 # export format -> file name of the compiled sequence
 SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequence.ybc.csv",
@@ -84,8 +84,9 @@ def _compile(document: dict[str, Any], profile: Any, what_if: bool
 
 
 def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
-            force: bool) -> PipelineResult:
-    extras: dict[str, Any] = {"profile": {"name": profile.name, "sha256": profile.sha256}}
+            force: bool, more: dict[str, Any] | None = None) -> PipelineResult:
+    extras: dict[str, Any] = {"profile": {"name": profile.name, "sha256": profile.sha256},
+                              **(more or {})}
     planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
     patient = None
     if target is not None:
@@ -94,9 +95,32 @@ def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
                              "planned_tip_patient_mm": np.round(patient, 6).tolist()}
     plan = plan.with_extras(**extras)
     doc = plan.to_document()
-    program, warnings = _compile(doc, profile, force)
+    # a plan that leaves the vessel is written and compiled, but marked: send refuses it
+    program, warnings = _compile(doc, profile, force or not plan.feasible)
+    if not plan.feasible:
+        warnings = [w for w in warnings if "stays inside the vessel" not in w]
+        warnings.insert(0, infeasible_message(plan, target))
     warnings += _diagnose(plan)
     return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)
+
+
+def infeasible_message(plan: PlanResult, target: Any = None) -> str:
+    """One line: no plan stays inside, the smallest violation, what would make it fit."""
+    lum = plan.lumen or {}
+    narrow = lum.get("narrowest", {})
+    m = plan.limits.max_pinches
+    tip = plan.wire.tip_length_mm
+    fixes = [f"more pinches (profile max_pinches > {m})",
+             f"more segments (--segments {plan.n + 2})",
+             f"a shorter tip (--tip-length {max(1.0, tip - 4):g})"]
+    if target is not None:
+        fixes.append(f"a window ending earlier (--window-end {target.window.s_end - 2:.1f})")
+    return (f"no plan within the profile's limits keeps the tip inside the vessel: the best "
+            f"comes {lum.get('min_clearance_mm', float('nan')):.3f} mm from the wall "
+            f"(required {lum.get('required_clearance_mm', float('nan')):.3f} mm, violation "
+            f"{lum.get('violation_mm', float('nan')):.3f} mm at {narrow.get('s_mm', 0):.1f} mm "
+            f"along the tip, segment {narrow.get('segment', '?')}); try "
+            + ", ".join(fixes) + "; 'plan-tip send' refuses it without --force")
 
 
 def _diagnose(plan: PlanResult) -> list[str]:
@@ -142,8 +166,19 @@ def plan_from_points(points_mm: np.ndarray, *, profile: Any, calibration: Calibr
 def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                      calibration: Calibration, limits: HardwareLimits, wire: Wire,
                      force: bool = False, anatomy_options: dict[str, Any] | None = None,
-                     progress: bool = True, **plan_options: Any) -> PipelineResult:
+                     progress: bool = True, free_feeds: bool = True, lumen: bool = True,
+                     margin_mm: float | None = None,
+                     auto_segments: tuple[int, ...] | None = None,
+                     compare_unconstrained: bool = True,
+                     **plan_options: Any) -> PipelineResult:
     """Mesh (None = bundled phantom) -> named path -> tip target -> plan -> fit check.
+
+    The plan keeps the whole wire inside the lumen (``lumen``, the clearance margin from
+    the profile unless ``margin_mm``) with free feeds (``free_feeds``); the plan without
+    the lumen is planned too for comparison (``compare_unconstrained``). With
+    ``auto_segments`` (candidate counts) the count is chosen by
+    :func:`plancore.planner.choose_segments`. The fit check samples the whole wire
+    (every 0.05 mm of every segment), not only the joints.
 
     ``anatomy_options`` go to :func:`anatomy.target_from_vessel` (``landmarks``,
     ``units``, ``coords``, ``window_end_mm``, ``centerlines``, ``backend``);
@@ -157,11 +192,63 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     provenance = {"source": "anatomy", "path": path,
                   "mesh": str(mesh_path) if mesh_path else "bundled phantom",
                   **plan_options.pop("provenance", {})}
-    plan = plan_tip(target.base_frame_points, calibration=calibration, limits=limits,
-                    wire=wire, provenance=provenance, **plan_options)
-    planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
+    margin = profile.clearance_margin_mm if margin_mm is None else float(margin_mm)
+    lum = anatomy.lumen_for_target(target, wire.diameter_mm, margin) if lumen else None
+    rng = plan_options.pop("rng", None)
+    seed = rng.bit_generator.state if rng is not None else None
+
+    def _rng() -> np.random.Generator:  # every plan of the run from the same seed state
+        if seed is None:
+            return np.random.default_rng(0)
+        g = np.random.default_rng()
+        g.bit_generator.state = seed
+        return g
+
+    def run(n: int | None, with_lumen: bool) -> PlanResult:
+        opts = dict(plan_options)
+        w = wire
+        if n is not None:
+            w = Wire(tip_length_mm=wire.tip_length_mm, diameter_mm=wire.diameter_mm,
+                     segment_length_mm=wire.tip_length_mm / n, n_segments=n, name=wire.name)
+            opts["segment_length_mm"] = wire.tip_length_mm / n
+        return plan_tip(target.base_frame_points, calibration=calibration, limits=limits,
+                        wire=w, provenance=provenance, rng=_rng(),
+                        lumen=lum if with_lumen else None, free_feeds=free_feeds, **opts)
+
+    segments_rows = None
+    if auto_segments:
+        plan, segments_rows = choose_segments(lambda n: run(n, True), tuple(auto_segments))
+    else:
+        plan = run(None, True)
+    extras: dict[str, Any] = {}
+    if segments_rows is not None:
+        extras["segment_choice"] = {"candidates": segments_rows,
+                                    "rule": "smallest n with RMS <= best (1 + 5 %) + 0.01 mm, "
+                                            "plans inside the vessel first"}
+    if lum is not None and compare_unconstrained:
+        free = run(plan.n if auto_segments else None, False)
+        free_clear = lum.wall_clearance(free.alignment.to_input_frame(
+            plan_points_along_wire(free)))
+        extras["unconstrained"] = {
+            "rms_mm": free.rms_mm, "max_mm": free.errors.max,
+            "min_clearance_mm": float(free_clear.min()),
+            "counts": list(free.counts), "feeds_mm": list(free.feeds_mm),
+            "plan_time_s": free.wall_time_s,
+            "note": "the same planner without the lumen constraint, for comparison"}
+    planned = plan.alignment.to_input_frame(plan_points_along_wire(plan))
     fit = anatomy.fit_check(target, planned, wire.diameter_mm)
-    return _finish(plan, profile, target, fit, force)
+    return _finish(plan, profile, target, fit, force, extras)
+
+
+def plan_points_along_wire(plan: PlanResult, spacing_mm: float = 0.05) -> np.ndarray:
+    """The planned wire's axis sampled along every straight segment, plan frame (m, 3)."""
+    pts = np.asarray(plan.predicted_points_mm, dtype=float)
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        k = max(1, math.ceil(float(np.linalg.norm(b - a)) / spacing_mm))
+        t = np.arange(1, k + 1)[:, None] / k
+        out.append(a + t * (b - a))
+    return np.vstack(out)
 
 
 def _points_csv(points: np.ndarray) -> str:
@@ -255,7 +342,10 @@ def summary_text(result: PipelineResult) -> str:
         lines.append(f"target   {plan.target.get('path', 'points')}")
     e = plan.errors
     profile = f", profile {prog.profile.name!r}" if prog is not None else " (not compiled)"
-    lines.append(f"plan     n = {plan.n} segments of {plan.feeds_mm[0]:.4f} mm, theta* = "
+    feeds = np.asarray(plan.feeds_mm)
+    seg_text = (f"{feeds[0]:.4f} mm" if np.ptp(feeds) < 1e-9
+                else f"{feeds.min():.3f}-{feeds.max():.3f} mm (sum {feeds.sum():.3f})")
+    lines.append(f"plan     n = {plan.n} segments of {seg_text}, theta* = "
                  f"{plan.calibration.theta_per_pinch_deg:.3f} deg/pinch, "
                  f"M = {plan.limits.max_pinches}{profile}")
     lines += ["", "  seg  roll [deg]  pinches  feed [mm]  error [mm]  roll quant. [deg]"]
@@ -267,7 +357,8 @@ def summary_text(result: PipelineResult) -> str:
                         if prog is not None else f"{'-':>17}"))
     lines += ["  (segment 1 = most distal, shaped first; error at the segment's distal joint)",
               "",
-              f"error    RMS {e.rms:.4f} mm, mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
+              f"error    RMS {e.rms:.4f} mm (objective {plan.solver.objective_rms_mm:.4f}), "
+              f"mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
               f"min {e.min:.4f} mm; relaxed optimum RMS {plan.relaxed_rms_mm:.4f} mm "
               "(lower bound)",
               f"shaft    global roll {plan.global_roll_deg:+.3f} deg: turn the shaft by this "
@@ -278,8 +369,26 @@ def summary_text(result: PipelineResult) -> str:
     if result.fit is not None:
         f = result.fit
         verdict = "PENETRATES THE WALL" if f.penetrates else "inside the lumen"
-        lines.append(f"fit      min clearance to the wall {f.min_clearance_mm:.3f} mm at point "
-                     f"{f.worst_point} ({verdict})")
+        lum = plan.lumen or {}
+        where = (f" at {lum['narrowest']['s_mm']:.2f} mm along the tip (segment "
+                 f"{lum['narrowest']['segment']})" if "narrowest" in lum
+                 else f" at sample {f.worst_point}")
+        lines.append(f"fit      min clearance to the wall along the whole wire "
+                     f"{f.min_clearance_mm:.3f} mm{where} ({verdict}; required "
+                     f"{lum.get('required_clearance_mm', 0.0):.3f} mm beyond the wire radius)")
+        active = lum.get("active_constraints") or []
+        if active:
+            lines.append("lumen    active at " + ", ".join(
+                f"segment {a['segment']} ({a['s_mm']:.1f} mm)" for a in active[:6])
+                + (" ..." if len(active) > 6 else ""))
+    free = plan.extras.get("unconstrained")
+    if free is not None:
+        lines.append(f"compare  without the lumen constraint: RMS {free['rms_mm']:.4f} mm, min "
+                     f"clearance {free['min_clearance_mm']:.3f} mm")
+    if plan.feeds_report is not None:
+        fr = plan.feeds_report
+        lines.append(f"feeds    {fr['mode']}, on the {fr['grid_step_mm']:.6g} mm stage grid "
+                     f"(rounding loss {fr['grid_rounding_loss_rms_mm']:+.5f} mm RMS, relaxed)")
     s = plan.solver
     lines.append(f"solver   IPOPT {s.status} ({s.iterations} iterations, {s.nlp_solves} "
                  f"solves), {s.candidates} count vectors polished"

@@ -26,6 +26,26 @@ LUMEN_PAD_PROXIMAL_MM = 3.0
 LUMEN_PAD_DISTAL_MM = 6.0
 
 
+def _signed_volume(v: np.ndarray, f: np.ndarray) -> float:
+    t = v[f]
+    return float(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() / 6.0)
+
+
+def _barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (m, 3) of points p (m, 3) in triangles (m, 3, 3)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    v0, v1, v2 = b - a, c - a, p - a
+    d00 = np.einsum("ij,ij->i", v0, v0)
+    d01 = np.einsum("ij,ij->i", v0, v1)
+    d11 = np.einsum("ij,ij->i", v1, v1)
+    d20 = np.einsum("ij,ij->i", v2, v0)
+    d21 = np.einsum("ij,ij->i", v2, v1)
+    den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.column_stack([1 - v - w, v, w])
+
+
 class WallDistance:
     """Signed distance (mm, > 0 inside) from points to a vessel wall, in a given frame.
 
@@ -44,13 +64,57 @@ class WallDistance:
         self._vc = np.ascontiguousarray(vc, dtype=float)
         self._fc = np.ascontiguousarray(fc, dtype=np.int64)
         self._t = np.asarray(patient_from_frame, dtype=float)
+        tri = self._v[self._f]
+        nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        self._normals = nrm / np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
+        self._ports = np.array([pt.centre for pt in vessel.ports], dtype=float).reshape(-1, 3)
+        self._port_reach = np.array([pt.radius + 1.0 for pt in vessel.ports], dtype=float)
+        self._port_normals = np.array([pt.normal for pt in vessel.ports],
+                                      dtype=float).reshape(-1, 3)
+        self._vertex_normals = igl.per_vertex_normals(
+            self._v, self._f, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
+        # face across edge j (vertices j, j + 1) of each face; -1 on an open boundary
+        self._tt = np.asarray(igl.triangle_triangle_adjacency(self._f)[0], dtype=np.int64)
+        # outward normals: the loader orients the mesh; check it once here
+        if _signed_volume(self._vc, self._fc) < 0:
+            self._normals = -self._normals
+            self._vertex_normals = -self._vertex_normals
+
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        """(m, 3) points in the frame -> (m,) signed distance to the wall, mm."""
+        """(m, 3) points in the frame -> (m,) signed distance to the wall, mm.
+
+        The sign comes from the closest face's outward normal where the closest point
+        lies inside that face (one dot product), and from the winding number where it
+        lies on an edge or a vertex (there the face normal can be the wrong side's).
+        """
         p = np.ascontiguousarray(to_patient(self._t, np.atleast_2d(points)), dtype=float)
-        d2, _, _ = self._tree.squared_distance(self._v, self._f, p)
-        inside = igl.fast_winding_number(self._vc, self._fc, p) > 0.5
+        d2, face, closest = self._tree.squared_distance(self._v, self._f, p)
         d = np.sqrt(np.maximum(d2, 0.0))
+        tri = self._v[self._f[face]]  # (m, 3, 3)
+        bary = _barycentric(closest, tri)
+        normal = self._normals[face].copy()
+        # pseudo-normals (Baerentzen & Aanaes): on an edge the sum of the two faces'
+        # normals, at a vertex the angle-weighted vertex normal; both sign correctly
+        small = bary < 1e-7
+        count = small.sum(axis=1)
+        on_edge = np.flatnonzero(count == 1)
+        if on_edge.size:
+            k = np.argmax(small[on_edge], axis=1)  # the vertex off the edge
+            other = self._tt[face[on_edge], (k + 1) % 3]
+            ok = other >= 0
+            normal[on_edge[ok]] += self._normals[other[ok]]
+        at_vertex = np.flatnonzero(count >= 2)
+        if at_vertex.size:
+            k = np.argmin(small[at_vertex], axis=1)  # the vertex it sits on
+            normal[at_vertex] = self._vertex_normals[self._f[face[at_vertex], k]]
+        inside = np.einsum("ij,ij->i", p - closest, normal) < 0
+        if self._ports.size:  # past an open end's cap plane is outside (as the winding
+            # number of the capped surface says; the open rim's normals do not)
+            rel = p[:, None] - self._ports[None]
+            near = np.linalg.norm(rel, axis=2) < self._port_reach[None]
+            beyond = np.einsum("mpk,pk->mp", rel, self._port_normals) > 0
+            inside &= ~np.any(near & beyond, axis=1)
         return np.where(inside, d, -d)
 
 

@@ -13,6 +13,7 @@ from ._lumen import Lumen, LumenModel, LumenPenalty
 from ._nlp import NlpOptions
 from ._planner import ALIGN_MODES, Planner, PlannerOptions, plan_tip
 from ._result import PlanResult, SolverStats
+from ._segments import SegmentLayout, choose_segments, resolve_segments
 from ._target import PreparedTarget, TargetError, load_target_csv, prepare_target
 
 __all__ = [
@@ -27,12 +28,15 @@ __all__ = [
     "Planner",
     "PlannerOptions",
     "PreparedTarget",
+    "SegmentLayout",
     "SolverStats",
     "TargetError",
+    "choose_segments",
     "kabsch",
     "load_target_csv",
     "lra_commands",
     "lra_conversion",
     "plan_tip",
     "prepare_target",
+    "resolve_segments",
 ]

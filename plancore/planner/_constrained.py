@@ -29,9 +29,9 @@ from ._lumen import (
 from ._nlp import TARGET_KNOTS, GeneralSolution, general_nlp
 
 # refreshes of the lumen model (foot points, mesh correction) per constrained solve
-MAX_REFRESH = 5
+MAX_REFRESH = 4
 # the model has converged when its clearance at the samples moves less than this, mm
-REFRESH_TOLERANCE_MM = 2e-3
+REFRESH_TOLERANCE_MM = 5e-3
 
 
 def joint_arc_lengths(feeds: np.ndarray) -> np.ndarray:
@@ -113,7 +113,7 @@ def _solve_refreshing(run: Any, nlp: Any, u: np.ndarray, feeds: np.ndarray,
             kw.update(target_joints=target_at_feeds(run.polyline, feeds))
         if model is not None:
             kw.update(lumen=(model.foot, model.tangent, model.bound))
-        sol = nlp.solve(u, feeds, theta, m, **kw)
+        sol = nlp.solve(u, feeds, theta, m, warm=sol, **kw)
         solves += 1
         iterations += sol.iterations
         u, feeds = sol.u, sol.feeds

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -182,6 +182,7 @@ class GeneralSolution:
     cost : float, mm^2, mean squared deviation from the spline target (no penalty)
     lumen_multipliers : (S,) float, multipliers of the lumen constraints (>= 0)
     status, iterations, wall_time_s, success : as :class:`RelaxedSolution`
+    x, lam_x, lam_g : the primal-dual point (for a warm start)
     """
 
     u: np.ndarray
@@ -193,6 +194,9 @@ class GeneralSolution:
     iterations: int
     wall_time_s: float
     success: bool
+    x: np.ndarray | None = field(default=None, repr=False)
+    lam_x: np.ndarray | None = field(default=None, repr=False)
+    lam_g: np.ndarray | None = field(default=None, repr=False)
 
 
 class GeneralNlp:
@@ -278,20 +282,31 @@ class GeneralNlp:
         self._cost_fn = ca.Function("cost", [ca.vertcat(*xs), ca.vertcat(*ps)],
                                     [ca.sumsqr(points - target) / n])
         nlp = {"x": ca.vertcat(*xs), "p": ca.vertcat(*ps), "f": cost, "g": ca.vertcat(*g)}
-        self._solver = ca.nlpsol(
-            f"general_{n}_{int(free_feeds)}_{self.n_samples}_{int(fixed_counts)}", "ipopt", nlp,
-            {"expand": True, "print_time": False, "error_on_fail": False,
-             "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": options.tol,
-             "ipopt.max_iter": options.max_iter, "ipopt.mu_strategy": "adaptive",
-             "ipopt.hessian_approximation": HESSIAN},
-        )
+        # expanded once; the cold and the warm-start solver share it
+        self._nlp_fn = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]],
+                                   ["x", "p"], ["f", "g"])
+        self._name = f"general_{n}_{int(free_feeds)}_{self.n_samples}_{int(fixed_counts)}"
+        self._solver = self._make_solver(warm=False)
+        self._warm_solver: ca.Function | None = None
+
+    def _make_solver(self, *, warm: bool) -> ca.Function:
+        opts = {"expand": True, "print_time": False, "error_on_fail": False,
+                "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": self.options.tol,
+                "ipopt.max_iter": self.options.max_iter, "ipopt.mu_strategy": "adaptive",
+                "ipopt.hessian_approximation": HESSIAN}
+        if warm:  # re-solves after a lumen refresh start at the previous primal-dual point
+            opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+                         "ipopt.warm_start_bound_push": 1e-9,
+                         "ipopt.warm_start_slack_bound_push": 1e-9,
+                         "ipopt.warm_start_mult_bound_push": 1e-9})
+        return ca.nlpsol(self._name + ("_warm" if warm else ""), "ipopt", self._nlp_fn, opts)
 
     def solve(self, u0: np.ndarray, feeds0: np.ndarray, theta: float, max_pinches: float,
               *, counts: np.ndarray | None = None, target_joints: np.ndarray | None = None,
               target_coeffs: np.ndarray | None = None, total_mm: float | None = None,
               feed_range_mm: tuple[float, float] | None = None,
-              lumen: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-              ) -> GeneralSolution:
+              lumen: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+              warm: GeneralSolution | None = None) -> GeneralSolution:
         """Solve from one start; see the class docstring for the parameters.
 
         Parameters
@@ -305,6 +320,8 @@ class GeneralNlp:
         total_mm : float, mm, sum of the free feeds
         feed_range_mm : (min, max), mm
         lumen : foot (S, 3), tangent (S, 3), bound (S,), when the NLP has the constraint
+        warm : GeneralSolution of this NLP, optional: start from its primal-dual point
+            (IPOPT warm start; ``u0`` and ``feeds0`` are then ignored)
         """
         n = self.n
         u0 = np.asarray(u0, dtype=float).reshape(n, 2)
@@ -349,12 +366,22 @@ class GeneralNlp:
             x0v[-1] = g0
         t0 = time.perf_counter()
         empty = np.zeros(0)
-        sol = self._solver(x0=x0v, p=pv, lbx=cat([np.ravel(a) for a in lbx]),
-                           ubx=cat([np.ravel(a) for a in ubx]),
-                           lbg=cat([empty, *[np.ravel(a) for a in lbg]]),
-                           ubg=cat([empty, *[np.ravel(a) for a in ubg]]))
+        args = {"p": pv, "lbx": cat([np.ravel(a) for a in lbx]),
+                "ubx": cat([np.ravel(a) for a in ubx]),
+                "lbg": cat([empty, *[np.ravel(a) for a in lbg]]),
+                "ubg": cat([empty, *[np.ravel(a) for a in ubg]])}
+        solver = self._solver
+        if warm is not None and warm.x is not None:
+            if self._warm_solver is None:
+                self._warm_solver = self._make_solver(warm=True)
+            solver = self._warm_solver
+            x0v = warm.x.copy()
+            if self.n_samples:  # the bounds moved: the slack starts at the new violation
+                x0v[-1] = max(x0v[-1], self._violation(x0v, pv, max_pinches))
+            args.update(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
+        sol = solver(x0=x0v, **args)
         wall = time.perf_counter() - t0
-        stats = self._solver.stats()
+        stats = solver.stats()
         x = np.array(sol["x"]).ravel()
         if self.fixed_counts:
             phi = x[:n]
@@ -381,7 +408,9 @@ class GeneralNlp:
                                lumen_multipliers=np.maximum(lam, 0.0),
                                status=str(stats.get("return_status", "unknown")),
                                iterations=int(stats.get("iter_count", 0)),
-                               wall_time_s=wall, success=bool(stats.get("success", False)))
+                               wall_time_s=wall, success=bool(stats.get("success", False)),
+                               x=x, lam_x=np.array(sol["lam_x"]).ravel(),
+                               lam_g=np.array(sol["lam_g"]).ravel())
 
     def _violation(self, x: np.ndarray, p: np.ndarray, max_pinches: float) -> float:
         """Largest lumen violation at ``x`` (the slack's starting value), mm."""

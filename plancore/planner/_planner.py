@@ -433,14 +433,22 @@ class _Run:
             return Candidate(cand.counts, out.x[0], float(out.cost[0]))
         return cand
 
-    def keep_inside(self, problem: Problem, cand: Candidate) -> Candidate:
+    def keep_inside(self, problem: Problem, cand: Candidate, *, rounds: int = 3,
+                    max_iter: int = 30, rtol: float = 1e-10) -> Candidate:
         """Refresh the lumen model at a candidate's shape and re-polish until the model
-        (now corrected against the wall there) agrees that it keeps the clearance."""
+        (now corrected against the wall there) agrees that it keeps the clearance.
+
+        Returns the candidate with its cost including the penalty (0 penalty when it
+        keeps the clearance plus the penalty's buffer everywhere).
+        """
         model = self.penalty.model
-        for _ in range(3):
+        for _ in range(rounds):
             change = model.refresh(self._points(cand.counts, cand.rolls))
+            cost = float(problem.cost(cand.rolls, cand.counts)[0])
+            if cost <= cand.cost * (1 + 1e-12):  # no penalty at this shape: inside
+                return Candidate(cand.counts, cand.rolls, cost)
             out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
-                               self.feeds, problem.target, max_iter=30, rtol=1e-10,
+                               self.feeds, problem.target, max_iter=max_iter, rtol=rtol,
                                lumen=problem.lumen)
             cand = Candidate(cand.counts, out.x[0], float(out.cost[0]))
             if change < FEASIBILITY_TOLERANCE_MM:
@@ -539,8 +547,23 @@ class _Run:
             pool = sorted(self.pool, key=lambda c: c.cost)[:_LUMEN_CANDIDATES]
             if not any(np.array_equal(c.counts, best.counts) for c in pool):
                 pool.insert(0, best)
-            kept = [self.keep_inside(problem, c) for c in pool]
-            best = min(kept, key=lambda c: c.cost)
+            kept = [self.keep_inside(problem, c, rounds=1, max_iter=15, rtol=1e-6)
+                    for c in pool]
+            best = self.keep_inside(problem, min(kept, key=lambda c: c.cost))
+            if problem.violation(best.rolls, best.counts)[0] > 0.0 or \
+                    best.cost > float(self.kernels.cost(
+                        best.rolls[None], best.counts[None].astype(float), self.theta,
+                        self.feeds, target)[0]) * (1 + 1e-9):
+                # no count vector of the pool keeps the clearance: search on the
+                # penalised problem (counts that give room), then keep it inside
+                seen = {c.counts.tobytes(): c for c in kept}
+                found, moves = local_search(problem, best, relaxed_rolls, self.rng,
+                                            starts=self.opt.polish_starts,
+                                            jitter=self.opt.roll_jitter_rad,
+                                            max_moves=self.opt.max_moves,
+                                            top=self.opt.local_search_top, seen=seen)
+                self.moves += moves
+                best = self.keep_inside(problem, found)
             naive_polished = self.keep_inside(problem, naive_polished)
             # the model was last refreshed at another candidate: back to the winner
             penalty.model.refresh(self._points(best.counts, best.rolls))

@@ -126,15 +126,44 @@ def test_plan_and_send_to_the_virtual_robot(tmp_path, serve_robot):
 
 
 def test_a_tip_through_the_wall_exits_3_and_is_not_sent(tmp_path, capsys):
-    # the ACA takes off at about 100 deg: 4 pinches of 7.26 deg per 2 mm cannot follow it
-    assert main(["--path", "ica_aca", "--out", str(tmp_path), "--no-report"]) == 3
+    # the ACA takes off at about 100 deg: 4 pinches of 7.26 deg per 2 equal mm cannot
+    # follow it, and without the lumen in the NLP the tip cuts the corner
+    old = ["--path", "ica_aca", "--out", str(tmp_path), "--no-report", "--uniform-feeds",
+           "--no-lumen"]
+    assert main(old) == 3
     err = capsys.readouterr().err
     assert "penetrates the vessel wall" in err
     doc = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
     assert doc["anatomy"]["fit_check"]["penetrates_wall"] is True
-    assert main(["--path", "ica_aca", "--out", str(tmp_path), "--no-report",
-                 "--send", "socket://127.0.0.1:9", "--yes"]) == 2
+    assert main([*old, "--send", "socket://127.0.0.1:9", "--yes"]) == 2
     assert "nothing was sent" in capsys.readouterr().err
+
+
+def test_when_no_plan_fits_it_says_so_and_send_refuses(tmp_path, capsys):
+    # a 3 mm margin on a vessel of radius ~2 mm: no plan can keep it
+    out = tmp_path / "o"
+    assert main(["--path", "ica_mca", "--out", str(out), "--no-report",
+                 "--clearance-margin", "3", "--segments", "5"]) == 3
+    err = capsys.readouterr().out + capsys.readouterr().err
+    doc = json.loads((out / "plan.json").read_text(encoding="utf-8"))
+    assert doc["lumen"]["feasible"] is False
+    assert doc["lumen"]["violation_mm"] > 0.5
+    assert "no plan within the profile's limits keeps the tip inside" in err
+    assert main(["send", str(out / "plan.json"), "--dry-run"]) == 2
+    assert "no plan stays inside the vessel" in capsys.readouterr().err
+
+
+def test_aca_plans_inside_with_the_lumen_and_free_feeds(tmp_path, capsys):
+    assert main(["--path", "ica_aca", "--out", str(tmp_path), "--no-report"]) == 0
+    doc = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
+    lum = doc["lumen"]
+    assert lum["feasible"] and lum["min_clearance_mm"] >= lum["required_clearance_mm"] - 1e-3
+    assert not doc["anatomy"]["fit_check"]["penetrates_wall"]
+    # the whole wire, not the joints only, and the comparison without the lumen
+    assert len(lum["clearance_along_wire"]["s_mm"]) > 300
+    assert doc["unconstrained"]["rms_mm"] > 0
+    assert doc["feeds"]["mode"] == "free"
+    assert abs(sum(doc["commands"]["feeds_mm"]) - doc["feeds"]["total_mm"]) < 1e-9
 
 
 def test_a_mesh_read_in_the_wrong_units_is_refused(tmp_path, capsys):

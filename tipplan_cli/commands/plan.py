@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from plancore import Calibration, InvalidValueError, Wire
-from plancore.planner import ALIGN_MODES, load_target_csv
+from plancore.planner import ALIGN_MODES, load_target_csv, resolve_segments
 
 from .. import pipeline
 from ._common import load_robot_setup
@@ -64,8 +64,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                     help="distal end of the tip window, mm along the path (negative: from "
                          "its end); default 5 mm into the target branch past the last "
                          "bifurcation")
-    an.add_argument("--tip-length", type=float, default=20.0, metavar="MM",
-                    help="shapeable tip length, mm (default 20)")
+    an.add_argument("--tip-length", type=float, default=None, metavar="MM",
+                    help="shapeable tip length, mm (default: the profile's wire, 20); with "
+                         "--segments and --segment-length, two give the third")
     an.add_argument("--centerlines", type=Path, metavar="FILE",
                     help="use these centerlines (VMTK/Slicer VTP, or CSV x,y,z,radius) "
                          "instead of computing them")
@@ -81,8 +82,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     pl.add_argument("--roll-step-deg", type=float, metavar="DEG",
                     help="nozzle roll resolution, degrees, 0 = continuous (default: the "
                          "profile's)")
-    pl.add_argument("--segment-length", type=float, default=2.0, metavar="MM",
-                    help="nominal segment length l, mm (default 2.0)")
+    pl.add_argument("--segment-length", type=float, default=None, metavar="MM",
+                    help="nominal segment length l, mm (default 2.0 when --segments is not "
+                         "given)")
+    pl.add_argument("--segments", default=None, metavar="N|auto",
+                    help="number of segments n (default: tip length / segment length); "
+                         "auto: the planner tries several and keeps the smallest n within "
+                         "5 %% + 0.01 mm of the best RMS")
+    pl.add_argument("--uniform-feeds", action="store_true",
+                    help="every segment fed by the same length (default: the feeds are "
+                         "optimised with the bends, within the profile's feed range)")
+    pl.add_argument("--clearance-margin", type=float, default=None, metavar="MM",
+                    help="clearance the tip keeps from the vessel wall beyond the wire "
+                         "radius, mm (default: the profile's, 0.05)")
+    pl.add_argument("--no-lumen", action="store_true",
+                    help="plan without the vessel wall as a constraint (only checked after)")
     pl.add_argument("--align", choices=ALIGN_MODES, default="base",
                     help="base: the target is in the base frame (first point = base, shaft "
                          "along +z); rigid: also fit the target's pose (measured shapes)")
@@ -129,13 +143,35 @@ def _setup(args: argparse.Namespace) -> tuple:
     return profile, calibration, limits, overridden
 
 
+def _segments_arg(value: str | None) -> int | str | None:
+    if value is None or value == "auto":
+        return value
+    try:
+        return int(value)
+    except ValueError:
+        raise InvalidValueError(f"--segments {value!r} is invalid; allowed: a whole number "
+                                ">= 1, or auto") from None
+
+
 def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
     """Run the pipeline on the target the arguments name (the library does the work)."""
     profile, calibration, limits, overridden = _setup(args)
     force = args.force or overridden
-    wire = Wire(tip_length_mm=args.tip_length)
-    options = {"segment_length_mm": args.segment_length, "exact": args.exact,
+    layout = resolve_segments(tip_length_mm=args.tip_length,
+                              segments=_segments_arg(args.segments),
+                              segment_length_mm=args.segment_length,
+                              default_tip_mm=profile.tip_length_mm, limits=limits)
+    if args.clearance_margin is not None and not (math.isfinite(args.clearance_margin)
+                                                  and args.clearance_margin >= 0):
+        raise InvalidValueError(f"--clearance-margin {args.clearance_margin!r} is invalid; "
+                                "allowed: a number >= 0 (mm)")
+    n = layout.n_segments if not layout.auto else layout.candidates[-1]
+    wire = Wire(tip_length_mm=layout.tip_length_mm, diameter_mm=profile.wire_diameter_mm,
+                segment_length_mm=layout.tip_length_mm / n, n_segments=n,
+                name=str(profile.wire_setting("name")))
+    options = {"segment_length_mm": layout.segment_length_mm, "exact": args.exact,
                "rng": np.random.default_rng(args.seed)}
+    free_feeds = not args.uniform_feeds
     if args.target is not None:
         if args.path is not None or args.units is not None:
             raise InvalidValueError("--path and --units are for --vessel meshes; a --target "
@@ -144,19 +180,27 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
         digest = hashlib.sha256(args.target.read_bytes()).hexdigest()
         provenance = {"source": "csv", "path": str(args.target), "file_sha256": digest,
                       "seed": args.seed}
+        if layout.auto:
+            raise InvalidValueError("--segments auto is for --vessel paths; give --segments N "
+                                    "or --segment-length for a --target file")
         return pipeline.plan_from_points(
             points, profile=profile, calibration=calibration, limits=limits, force=force,
-            wire=wire, align=args.align, joints=args.joints, provenance=provenance, **options)
+            wire=wire, align=args.align, joints=args.joints, provenance=provenance,
+            free_feeds=free_feeds and args.align == "base" and not args.joints, **options)
     if args.align != "base" or args.joints:
         raise InvalidValueError("--align rigid and --joints are for --target point files; "
                                 "anatomy targets come with their own base frame")
     anatomy_options = {"landmarks": args.landmarks, "units": args.units or "mm",
                        "coords": args.coords, "window_end_mm": args.window_end,
                        "centerlines": args.centerlines, "backend": args.backend}
+    if layout.auto:
+        options.pop("segment_length_mm")
     return pipeline.plan_from_vessel(
         args.vessel, args.path or DEFAULT_PATH, profile=profile, calibration=calibration,
         limits=limits, wire=wire, force=force, anatomy_options=anatomy_options,
-        progress=sys.stderr.isatty(), provenance={"seed": args.seed}, **options)
+        progress=sys.stderr.isatty(), provenance={"seed": args.seed},
+        free_feeds=free_feeds, lumen=not args.no_lumen, margin_mm=args.clearance_margin,
+        auto_segments=layout.candidates if layout.auto else None, **options)
 
 
 def _send(args: argparse.Namespace, plan_path: Path) -> int:
@@ -182,6 +226,7 @@ def run(args: argparse.Namespace) -> int:
         for note in result.warnings:
             print(f"plan-tip plan: warning: {note}", file=sys.stderr)
     penetrates = result.fit is not None and result.fit.penetrates
+    unsafe = penetrates or not result.plan.feasible
     if penetrates:
         print(f"plan-tip plan: warning: the planned tip penetrates the vessel wall (clearance "
               f"{result.fit.min_clearance_mm:.3f} mm at point {result.fit.worst_point})"
@@ -191,8 +236,8 @@ def run(args: argparse.Namespace) -> int:
         if result.program is None:
             raise InvalidValueError("--send: the plan was not compiled for this profile "
                                     "(see the warning); nothing was sent")
-        if penetrates and not args.force:
-            raise InvalidValueError("--send refused: the planned tip penetrates the vessel "
-                                    "wall; nothing was sent (--force sends it anyway)")
+        if unsafe and not args.force:
+            raise InvalidValueError("--send refused: the planned tip does not stay inside the "
+                                    "vessel; nothing was sent (--force sends it anyway)")
         return _send(args, files["plan"])
-    return EXIT_PENETRATES if penetrates else 0
+    return EXIT_PENETRATES if unsafe else 0
