@@ -189,7 +189,8 @@ def _anatomy(task: _AnatomyTask) -> dict[str, Any]:
             "feasible": plan.feasible,
             "unconstrained_rms_mm": free.get("rms_mm"),
             "unconstrained_min_clearance_mm": free.get("min_clearance_mm"),
-            "wall_time_s": time.perf_counter() - t0, "plan_time_s": plan.wall_time_s}
+            "wall_time_s": time.perf_counter() - t0, "plan_time_s": plan.wall_time_s,
+            "plan_cpu_s": plan.solver.cpu_time_s}
 
 
 def anatomy_tasks(calibration: Calibration, limits: HardwareLimits, *,
@@ -253,7 +254,7 @@ def format_anatomy(rows: list[dict[str, Any]]) -> str:
     """Per path: RMS and min clearance along the whole wire without and with the lumen
     constraint, wall penetration and plan time (constrained plan)."""
     lines = [f"{'case':<44} {'n':>3} {'RMS free':>8} {'RMS lumen':>9} {'clear free':>10} "
-             f"{'clear lumen':>11} {'wall':>5} {'plan s':>7}", "-" * 104]
+             f"{'clear lumen':>11} {'wall':>5} {'plan s':>7} {'cpu s':>6}", "-" * 111]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"{r['case']:<44} refused: {r['reason'][:60]}")
@@ -261,20 +262,22 @@ def format_anatomy(rows: list[dict[str, Any]]) -> str:
         wall = "HIT" if r["penetrates"] else ("ok" if r.get("feasible", True) else "tight")
         lines.append(f"{r['case']:<44} {r['n']:>3} {_f(r.get('unconstrained_rms_mm'), 8)} "
                      f"{r['rms_mm']:9.3f} {_f(r.get('unconstrained_min_clearance_mm'), 10)} "
-                     f"{r['min_clearance_mm']:11.3f} {wall:>5} {r['plan_time_s']:7.2f}")
+                     f"{r['min_clearance_mm']:11.3f} {wall:>5} {r['plan_time_s']:7.2f} "
+                     f"{r.get('plan_cpu_s', 0.0):6.2f}")
     ok = [r for r in rows if r["status"] == "ok"]
     if ok:
-        lines.append("-" * 104)
+        lines.append("-" * 111)
         free = [r["unconstrained_rms_mm"] for r in ok if r.get("unconstrained_rms_mm") is not None]
         lines.append(f"{'mean over ' + str(len(ok)) + ' targets':<44} {'':>3} "
                      f"{_f(float(np.mean(free)) if free else None, 8)} "
                      f"{np.mean([r['rms_mm'] for r in ok]):9.3f}")
-        phantom = [r["plan_time_s"] for r in ok if r["mesh"].startswith("phantom")]
+        phantom = [r for r in ok if r["mesh"].startswith("phantom")]
         hits = sum(bool(r["penetrates"]) for r in ok)
         lines.append(f"wall penetrations: {hits} of {len(ok)}; median plan time "
-                     + (f"{np.median(phantom):.2f} s on the {len(phantom)} phantom paths, "
-                        if phantom else "")
-                     + f"{np.median([r['plan_time_s'] for r in ok]):.2f} s over all")
+                     + (f"{np.median([r['plan_time_s'] for r in phantom]):.2f} s wall, "
+                        f"{np.median([r.get('plan_cpu_s', 0.0) for r in phantom]):.2f} s CPU "
+                        f"on the {len(phantom)} phantom paths; " if phantom else "")
+                     + f"{np.median([r['plan_time_s'] for r in ok]):.2f} s wall over all")
     return "\n".join(lines)
 
 

@@ -60,6 +60,9 @@ ALIGN_MODES = ("base", "rigid")
 _EXACT_FIT_COST = 1e-18
 # best count vectors of the search that are re-polished with the lumen penalty
 _LUMEN_CANDIDATES = 6
+# further count vectors whose rolls and feeds are re-optimised when the best one cannot be
+# kept inside
+_LUMEN_RETRIES = 3
 
 
 @dataclass(frozen=True)
@@ -219,6 +222,7 @@ class Planner:
             Degenerate target, limits violated, or exact mode for n > 6.
         """
         t_start = time.perf_counter()
+        c_start = time.process_time()
         if align not in ALIGN_MODES:
             raise fail("align", align, " or ".join(ALIGN_MODES))
         if align == "rigid" and shaft_direction is not None:
@@ -258,7 +262,8 @@ class Planner:
         if shaft_direction is not None:
             target_info["shaft_direction"] = [float(v) for v in np.ravel(shaft_direction)]
         solver = SolverStats(**{**result["solver"],
-                                "wall_time_s": time.perf_counter() - t_start})
+                                "wall_time_s": time.perf_counter() - t_start,
+                                "cpu_time_s": time.process_time() - c_start})
         return PlanResult(
             commands=result["commands"], wire=wire_out, calibration=self.calibration,
             limits=self.limits, alignment=result["alignment"],
@@ -299,6 +304,7 @@ class _Run:
                                                                   prep.origin_mm)
         self.penalty: LumenPenalty | None = None
         self.pool: list[Candidate] = []
+        self.kept: list[Candidate] = []
 
     # -------------------------------------------------------------- relaxed stage --
     def _solve(self, u0: np.ndarray, target: np.ndarray) -> RelaxedSolution:
@@ -455,6 +461,9 @@ class _Run:
                 break
         return cand
 
+    def _violates(self, problem: Problem, cand: Candidate) -> bool:
+        return bool(problem.violation(cand.rolls, cand.counts)[0] > FEASIBILITY_TOLERANCE_MM)
+
     def refine_feeds(self, problem: Problem, cand: Candidate
                      ) -> tuple[Candidate, Problem, dict[str, Any]]:
         """Counts fixed: re-optimise rolls and feeds (and keep the lumen) by the NLP, put
@@ -549,6 +558,7 @@ class _Run:
                 pool.insert(0, best)
             kept = [self.keep_inside(problem, c, rounds=1, max_iter=15, rtol=1e-6)
                     for c in pool]
+            self.kept = sorted(kept, key=lambda c: c.cost)
             best = self.keep_inside(problem, min(kept, key=lambda c: c.cost))
             if problem.violation(best.rolls, best.counts)[0] > 0.0 or \
                     best.cost > float(self.kernels.cost(
@@ -571,6 +581,19 @@ class _Run:
         if constrained is not None:
             t = time.perf_counter()
             refined, refined_problem, info = self.refine_feeds(problem, best)
+            if self.penalty is not None and self._violates(refined_problem, refined):
+                # the winner cannot be kept inside: the next count vectors of the pool,
+                # each with its rolls and feeds re-optimised under the constraint
+                base_problem, base_feeds = problem, self.feeds
+                for cand in self.kept[1:_LUMEN_RETRIES + 1]:
+                    self.feeds = base_feeds
+                    alt, alt_problem, alt_info = self.refine_feeds(base_problem, cand)
+                    if alt.cost < refined.cost:
+                        refined, refined_problem, info = alt, alt_problem, alt_info
+                    if not self._violates(refined_problem, refined):
+                        break
+                self.feeds = refined_problem.feeds
+                self.penalty.model.refresh(self._points(refined.counts, refined.rolls))
             if refined is not best:
                 best, problem, target = refined, refined_problem, refined_problem.target
                 naive_polished = best  # the naive plan was planned on other feeds

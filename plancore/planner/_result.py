@@ -62,6 +62,9 @@ class SolverStats:
     stage_times_s : dict of str to float, s
     wall_time_s : float, s
         Total planning time.
+    cpu_time_s : float, s
+        CPU time of the planning process over the same span (all threads): the plan's
+        cost on an otherwise idle machine, when other work slows the wall clock.
     """
 
     status: str
@@ -76,6 +79,7 @@ class SolverStats:
     objective_rms_mm: float
     stage_times_s: dict[str, float] = field(default_factory=dict)
     wall_time_s: float = 0.0
+    cpu_time_s: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -86,6 +90,7 @@ class SolverStats:
             "exact": self.exact, "exact_vectors": self.exact_vectors,
             "objective_rms_mm": self.objective_rms_mm,
             "stage_times_s": dict(self.stage_times_s), "wall_time_s": self.wall_time_s,
+            "cpu_time_s": self.cpu_time_s,
         }
 
     @classmethod
@@ -96,7 +101,7 @@ class SolverStats:
                    int(d["local_search_moves"]), bool(d["exact"]), int(d["exact_vectors"]),
                    float(d["objective_rms_mm"]),
                    {str(k): float(v) for k, v in d["stage_times_s"].items()},
-                   float(d["wall_time_s"]))
+                   float(d["wall_time_s"]), float(d.get("cpu_time_s", 0.0)))
 
 
 @dataclass(frozen=True)

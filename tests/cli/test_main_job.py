@@ -198,3 +198,17 @@ def test_a_target_in_metres_gets_a_units_hint(tmp_path, capsys):
     f.write_text("0,0,0\n0,0,0.01\n0,0.001,0.02\n")
     assert main(["--target", str(f), "--out", str(tmp_path / "o")]) == 2
     assert "metres" in capsys.readouterr().err
+
+
+def test_a_13_mm_tip_plans_with_the_segments_it_implies(tmp_path, capsys):
+    # issue 9 item 5: --tip-length below 20 mm used to fail (n stayed 10)
+    out = tmp_path / "o"
+    assert main(["--path", "ica_mca", "--tip-length", "13", "--out", str(out),
+                 "--no-report"]) == 0
+    doc = json.loads((out / "plan.json").read_text(encoding="utf-8"))
+    assert doc["wire"]["n_segments"] == 7 and doc["wire"]["tip_length_mm"] == 13
+    # the feeds add up to the target polyline's length (chords of the 13 mm window)
+    assert 12.9 < sum(doc["commands"]["feeds_mm"]) <= 13.0
+    assert main(["--path", "ica_mca", "--tip-length", "13", "--segments", "5",
+                 "--segment-length", "2", "--out", str(out)]) == 2
+    assert "give two of them" in capsys.readouterr().err

@@ -218,3 +218,24 @@ def test_short_tip_plans():
                     segment_length_mm=lay.segment_length_mm, free_feeds=True)
     assert plan.n == 7 and plan.counts == commands.counts
     assert plan.rms_mm < 5e-3
+
+
+def test_choose_segments_prefers_the_smallest_n_within_tolerance():
+    from types import SimpleNamespace
+
+    from plancore.planner import choose_segments
+
+    rms = {6: 0.30, 7: 0.104, 8: 0.10, 9: 0.095, 10: 0.09}
+    feasible = {6: True, 7: False, 8: True, 9: True, 10: True}
+
+    def plan_for(n):
+        return SimpleNamespace(rms_mm=rms[n], feasible=feasible[n], wall_time_s=0.0, n=n)
+
+    chosen, rows = choose_segments(plan_for, tuple(rms))
+    # best feasible 0.09; 7 is within 5 % + 0.01 mm but leaves the vessel; 8 is the pick
+    assert chosen.n == 8
+    assert [r["chosen"] for r in rows] == [False, False, True, False, False]
+    # with nothing feasible, the best fit decides
+    feasible = dict.fromkeys(rms, False)
+    chosen, _ = choose_segments(plan_for, tuple(rms))
+    assert chosen.n == 7
