@@ -72,7 +72,7 @@ def _compile(document: dict[str, Any], profile: Any, what_if: bool
     import robot
 
     try:
-        checked = robot.check_plan(document, profile, force=what_if)
+        checked = robot.check_plan(document, profile, force=what_if, penetration_ok=True)
         program = robot.compile_plan(checked, profile)
     except robot.RobotError as exc:
         if not what_if:
@@ -96,9 +96,8 @@ def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
     plan = plan.with_extras(**extras)
     doc = plan.to_document()
     # a plan that leaves the vessel is written and compiled, but marked: send refuses it
-    program, warnings = _compile(doc, profile, force or not plan.feasible)
+    program, warnings = _compile(doc, profile, force)
     if not plan.feasible:
-        warnings = [w for w in warnings if "stays inside the vessel" not in w]
         warnings.insert(0, infeasible_message(plan, target))
     warnings += _diagnose(plan)
     return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)

@@ -22,6 +22,7 @@ from ..metrics import arc_length, resample_at_arc_length
 from ._lumen import (
     ACTIVE_TOLERANCE_MM,
     FEASIBILITY_TOLERANCE_MM,
+    MODEL_BUFFER_MM,
     PROFILE_SPACING_MM,
     Lumen,
     LumenModel,
@@ -240,7 +241,7 @@ def lumen_report(lumen: Lumen, model: LumenModel | None, points_working: np.ndar
             i, f = int(where[idx, 0]), float(where[idx, 1])
             entry = {"segment": int(n - i), "fraction": f,
                      "s_mm": float(s_joint[i] + f * (s_joint[i + 1] - s_joint[i])),
-                     "clearance_mm": float(mc[idx] + lumen.margin_mm)}
+                     "clearance_mm": float(mc[idx] + lumen.margin_mm + MODEL_BUFFER_MM)}
             if multipliers is not None and multipliers.size == mc.size:
                 entry["relaxed_multiplier"] = float(multipliers[idx])
             active.append(entry)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -53,9 +53,13 @@ from ._rounding import (
     snap_to_grid,
     sum_up_counts,
 )
+from ._search import EFFORTS, search_counts
 from ._target import PreparedTarget, prepare_target, rotation_to_z
 
 ALIGN_MODES = ("base", "rigid")
+# "legacy": the rounding of issue 3 (screened box, linearised local search), kept as a
+# baseline; "default" and "thorough": the beam search of :mod:`._search`
+EFFORT_MODES = ("legacy", *EFFORTS)
 # a relaxed start this good (mm^2, RMS 1e-9 mm) is an exact fit: skip the other starts
 _EXACT_FIT_COST = 1e-18
 # best count vectors of the search that are re-polished with the lumen penalty
@@ -100,6 +104,12 @@ class PlannerOptions:
         absolute in the target's frame.
     rigid_rounds : int
         Alternations of NLP / polish and rigid fit for ``align="rigid"``.
+    effort : {"default", "thorough", "legacy"}
+        Count search: "default" a base-first beam search with relaxed completions and
+        local pinch moves (:mod:`._search`); "thorough" the same with wider beams, more
+        restarts and a deeper polish (up to about 2 s per n = 10 plan); "legacy" the
+        rounding of the first planner (the screened box and the linearised local search,
+        tuned by the options above), kept for comparison.
     nlp : NlpOptions
     """
 
@@ -116,6 +126,7 @@ class PlannerOptions:
     exact_starts: int = 3
     free_gauge: bool = True
     rigid_rounds: int = 30
+    effort: str = "default"
     nlp: NlpOptions = field(default_factory=NlpOptions)
 
     def __post_init__(self) -> None:
@@ -126,6 +137,8 @@ class PlannerOptions:
         check_int("options.max_moves", self.max_moves, low=0)
         check_int("options.deep_candidates", self.deep_candidates, low=0)
         check_int("options.deep_starts", self.deep_starts, low=1)
+        if self.effort not in EFFORT_MODES:
+            raise fail("options.effort", self.effort, " or ".join(EFFORT_MODES))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -388,6 +401,8 @@ class _Run:
         rolls, mags = bend_vectors_to_commands(u)
         rolls = fill_undefined_rolls(rolls, mags)
         naive = naive_counts(mags, self.m)
+        if opt.effort != "legacy":
+            return self.search(problem, mags, rolls, naive)
         pool = [naive, sum_up_counts(mags, self.m),
                 *box_candidates(problem, mags, rolls, max_free=opt.screen_free,
                                 keep=opt.screen_keep)]
@@ -430,6 +445,25 @@ class _Run:
         best = self.refine(problem, min(seen.values(), key=lambda c: c.cost))
         return best, naive_polished, rolls
 
+    def search(self, problem: Problem, mags: np.ndarray, rolls: np.ndarray,
+               naive: np.ndarray) -> tuple[Candidate, Candidate, np.ndarray]:
+        """Count search of :mod:`._search`; naive rounding + polish competes too."""
+        opt = self.opt
+        naive_polished = polish_many(problem, [naive], [rolls], self.rng,
+                                     starts=opt.polish_starts, jitter=opt.roll_jitter_rad,
+                                     max_iter=12)[0]
+        if naive_polished.cost <= _EXACT_FIT_COST:  # an exact fit cannot be improved on
+            self.candidates += 1
+            self.pool = [naive_polished]
+            return self.refine(problem, naive_polished), naive_polished, rolls
+        ranked, evaluated, moves = search_counts(problem, mags, rolls, self.rng,
+                                                 EFFORTS[opt.effort],
+                                                 extra=[naive_polished])
+        self.candidates += evaluated
+        self.moves = moves
+        self.pool = ranked  # the lumen stage re-polishes the best few of these
+        return self.refine(problem, ranked[0]), naive_polished, rolls
+
     def refine(self, problem: Problem, cand: Candidate) -> Candidate:
         """Polish one candidate to full precision from its own rolls."""
         out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
@@ -461,6 +495,16 @@ class _Run:
                 break
         return cand
 
+    def _rank(self, problem: Problem, cand: Candidate) -> tuple[bool, float]:
+        """Plans that keep the clearance first, then by fit (mean squared error, mm^2);
+        plans that do not, by their violation (mm). The penalty only steers polishing."""
+        if self._violates(problem, cand):
+            return True, float(problem.violation(cand.rolls, cand.counts)[0])
+        fit = self.kernels.cost(np.atleast_2d(cand.rolls),
+                                np.atleast_2d(np.asarray(cand.counts, dtype=float)),
+                                self.theta, problem.feeds, problem.target)
+        return False, float(fit[0])
+
     def _violates(self, problem: Problem, cand: Candidate) -> bool:
         return bool(problem.violation(cand.rolls, cand.counts)[0] > FEASIBILITY_TOLERANCE_MM)
 
@@ -480,7 +524,7 @@ class _Run:
         new = self.refine(new_problem, start)
         if self.penalty is not None:
             new = self.keep_inside(new_problem, new)
-        if new.cost < cand.cost:
+        if self._rank(new_problem, new) < self._rank(problem, cand):
             return new, new_problem, ref.feeds_info
         self.feeds = old_feeds
         if model is not None:  # back to the model at the kept candidate
@@ -558,8 +602,8 @@ class _Run:
                 pool.insert(0, best)
             kept = [self.keep_inside(problem, c, rounds=1, max_iter=15, rtol=1e-6)
                     for c in pool]
-            self.kept = sorted(kept, key=lambda c: c.cost)
-            best = self.keep_inside(problem, min(kept, key=lambda c: c.cost))
+            self.kept = sorted(kept, key=lambda c: self._rank(problem, c))
+            best = self.keep_inside(problem, min(kept, key=lambda c: self._rank(problem, c)))
             if problem.violation(best.rolls, best.counts)[0] > 0.0 or \
                     best.cost > float(self.kernels.cost(
                         best.rolls[None], best.counts[None].astype(float), self.theta,
@@ -588,7 +632,7 @@ class _Run:
                 for cand in self.kept[1:_LUMEN_RETRIES + 1]:
                     self.feeds = base_feeds
                     alt, alt_problem, alt_info = self.refine_feeds(base_problem, cand)
-                    if alt.cost < refined.cost:
+                    if self._rank(alt_problem, alt) < self._rank(refined_problem, refined):
                         refined, refined_problem, info = alt, alt_problem, alt_info
                     if not self._violates(refined_problem, refined):
                         break
@@ -713,8 +757,11 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
              exact: bool = False, rng: np.random.Generator | None = None,
              options: PlannerOptions | None = None,
              provenance: dict[str, Any] | None = None, lumen: Lumen | None = None,
-             free_feeds: bool = False) -> PlanResult:
+             free_feeds: bool = False, effort: str | None = None) -> PlanResult:
     """Plan a tip shape in one call; see :meth:`Planner.plan` for the parameters.
+
+    ``effort`` ("default", "thorough" or "legacy", see :class:`PlannerOptions`)
+    overrides ``options.effort``.
 
     Examples
     --------
@@ -726,6 +773,8 @@ def plan_tip(target_points_mm: Any, *, calibration: Calibration,
     >>> plan.counts
     (1, 1, 1, 1, 1, 1, 1, 1, 1, 1)
     """
+    if effort is not None:
+        options = replace(PlannerOptions() if options is None else options, effort=effort)
     return Planner(calibration, limits, options).plan(
         target_points_mm, segment_length_mm=segment_length_mm, wire=wire, align=align,
         shaft_direction=shaft_direction, joints=joints, exact=exact, rng=rng,

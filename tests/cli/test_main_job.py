@@ -135,8 +135,10 @@ def test_a_tip_through_the_wall_exits_3_and_is_not_sent(tmp_path, capsys):
     assert "penetrates the vessel wall" in err
     doc = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
     assert doc["anatomy"]["fit_check"]["penetrates_wall"] is True
-    assert main([*old, "--send", "socket://127.0.0.1:9", "--yes"]) == 2
-    assert "nothing was sent" in capsys.readouterr().err
+    # --send on it: the documented exit status of a penetrating plan (3), not sent
+    assert main([*old, "--send", "socket://127.0.0.1:9", "--yes"]) == 3
+    err = capsys.readouterr().err
+    assert "nothing was sent" in err and "cannot open" not in err
 
 
 def test_when_no_plan_fits_it_says_so_and_send_refuses(tmp_path, capsys):

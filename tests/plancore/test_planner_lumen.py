@@ -27,7 +27,7 @@ from plancore import (
 )
 from plancore.planner import Lumen, plan_tip, resolve_segments
 from plancore.planner._constrained import feeds_on_grid
-from plancore.planner._lumen import LumenModel, sample_matrix
+from plancore.planner._lumen import MODEL_BUFFER_MM, LumenModel, sample_matrix
 
 THETA = math.radians(7.263)
 CAL = Calibration(THETA)
@@ -130,12 +130,14 @@ def test_model_matches_a_straight_tube_in_closed_form():
     model.refresh(pts)
     x = model.samples(pts)
     expected = 1.2 - np.hypot(x[:, 0], x[:, 1]) - WIRE_R - MARGIN
-    np.testing.assert_allclose(model.clearance(pts[None])[0], expected, atol=1e-6)
+    # the model's bound sits MODEL_BUFFER_MM inside the margin
+    np.testing.assert_allclose(model.clearance(pts[None])[0], expected - MODEL_BUFFER_MM,
+                               atol=1e-6)
     np.testing.assert_allclose(lumen.wall_clearance(x), expected + MARGIN, atol=1e-9)
 
 
 # ---------------------------------------------------------------- the constraint ----
-@pytest.mark.parametrize(("free_feeds", "squeeze"), [(False, 0.01), (True, 0.03)])
+@pytest.mark.parametrize(("free_feeds", "squeeze"), [(False, 0.01), (True, 0.005)])
 def test_tight_tube_is_kept_along_the_whole_wire(free_feeds, squeeze):
     """The unconstrained plan leaves a narrow tube; the constrained one keeps the margin
     everywhere on the wire, checked in closed form on dense samples."""

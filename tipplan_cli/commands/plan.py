@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from plancore import Calibration, InvalidValueError, Wire
-from plancore.planner import ALIGN_MODES, load_target_csv, resolve_segments
+from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv, resolve_segments
 
 from .. import pipeline
 from ._common import load_robot_setup
@@ -31,6 +31,7 @@ EXAMPLES = """\
   plan-tip --path ica-r_mca-r --out plans/right-mca
   plan-tip --vessel cow.stl --path ica_pcom --format lra
   plan-tip --vessel seg.stl --units m --landmarks seg.mrk.json --path ica_pcom
+  plan-tip --vessel seg.nii.gz --label 1 --landmarks seg.mrk.json --path ica_pcom
   plan-tip --target tip.csv --max-pinches 3 --json > plan.json
   plan-tip --target measured.csv --align rigid
   plan-tip --path ica_pcom --send socket://127.0.0.1:5555"""
@@ -44,7 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src = p.add_argument_group("target (default: --path on the bundled phantom)")
     one = src.add_mutually_exclusive_group()
     one.add_argument("--vessel", type=Path, metavar="MESH",
-                     help="vessel surface (STL, OBJ, PLY, OFF; VTP/VTK with vtk)")
+                     help="vessel surface (STL, OBJ, PLY, OFF; VTP/VTK with vtk) or label map "
+                          "(NIfTI .nii/.nii.gz, NRRD .nrrd/.seg.nrrd)")
     one.add_argument("--target", type=Path, metavar="CSV",
                      help="target centerline: CSV x,y,z in mm, base (proximal) first, header "
                           "optional")
@@ -55,6 +57,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     an.add_argument("--landmarks", type=Path, metavar="FILE",
                     help="landmarks (.mrk.json or {name: [x, y, z]}); default: MESH.mrk.json "
                          "or MESH.landmarks.json beside the mesh")
+    an.add_argument("--label", type=int, metavar="N",
+                    help="label value of the vessel in a label map (default: its only label)")
     an.add_argument("--units", choices=("mm", "cm", "m"), default=None,
                     help="units of the mesh file (default mm)")
     an.add_argument("--coords", choices=("ras", "lps"),
@@ -105,6 +109,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                          "positions), not resampled by arc length")
     pl.add_argument("--exact", action="store_true",
                     help="also enumerate every count vector (n <= 6 only) and keep the better")
+    pl.add_argument("--effort", choices=EFFORT_MODES, default="default",
+                    help="count search: default (fast), thorough (wider search, up to "
+                         "about 2 s per plan), legacy (the first planner's rounding)")
     pl.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     pl.add_argument("--force", action="store_true",
                     help="compile (and send) a plan whose calibration or limits differ from "
@@ -170,7 +177,7 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
                 segment_length_mm=layout.tip_length_mm / n, n_segments=n,
                 name=str(profile.wire_setting("name")))
     options = {"segment_length_mm": layout.segment_length_mm, "exact": args.exact,
-               "rng": np.random.default_rng(args.seed)}
+               "rng": np.random.default_rng(args.seed), "effort": args.effort}
     free_feeds = not args.uniform_feeds
     if args.target is not None:
         if args.path is not None or args.units is not None:
@@ -192,7 +199,8 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
                                 "anatomy targets come with their own base frame")
     anatomy_options = {"landmarks": args.landmarks, "units": args.units or "mm",
                        "coords": args.coords, "window_end_mm": args.window_end,
-                       "centerlines": args.centerlines, "backend": args.backend}
+                       "centerlines": args.centerlines, "backend": args.backend,
+                       "label": args.label}
     if layout.auto:
         options.pop("segment_length_mm")
     return pipeline.plan_from_vessel(
@@ -237,7 +245,10 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidValueError("--send: the plan was not compiled for this profile "
                                     "(see the warning); nothing was sent")
         if unsafe and not args.force:
-            raise InvalidValueError("--send refused: the planned tip does not stay inside the "
-                                    "vessel; nothing was sent (--force sends it anyway)")
+            # exit 3 as documented for a penetrating plan: written, not sent
+            print("plan-tip plan: error: --send refused: the planned tip does not stay "
+                  "inside the vessel; nothing was sent (--force sends it anyway)",
+                  file=sys.stderr)
+            return EXIT_PENETRATES
         return _send(args, files["plan"])
     return EXIT_PENETRATES if unsafe else 0
