@@ -236,6 +236,11 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
             "note": "the same planner without the lumen constraint, for comparison"}
     planned = plan.alignment.to_input_frame(plan_points_along_wire(plan))
     fit = anatomy.fit_check(target, planned, wire.diameter_mm)
+    if plan.lumen is not None:  # the narrowest point where a clinician looks: patient axes
+        narrow = plan.alignment.to_input_frame(
+            np.asarray([plan.lumen["narrowest"]["point_plan_mm"]], dtype=float))
+        extras["narrowest_point_patient_mm"] = np.round(_patient(target, narrow)[0],
+                                                        6).tolist()
     return _finish(plan, profile, target, fit, force, extras)
 
 
@@ -380,6 +385,13 @@ def summary_text(result: PipelineResult) -> str:
             lines.append("lumen    active at " + ", ".join(
                 f"segment {a['segment']} ({a['s_mm']:.1f} mm)" for a in active[:6])
                 + (" ..." if len(active) > 6 else ""))
+        hw = lum.get("hardware_active") or {}
+        parts = [f"{label} on segments {hw[key]}" for key, label in (
+            ("pinches_at_max", f"pinches at M = {plan.limits.max_pinches}"),
+            ("feeds_at_min", f"feeds at {plan.limits.feed_min_mm:g} mm"),
+            ("feeds_at_max", f"feeds at {plan.limits.feed_max_mm:g} mm")) if hw.get(key)]
+        if parts:
+            lines.append("limits   " + "; ".join(parts))
     free = plan.extras.get("unconstrained")
     if free is not None:
         lines.append(f"compare  without the lumen constraint: RMS {free['rms_mm']:.4f} mm, min "

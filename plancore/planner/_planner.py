@@ -700,6 +700,7 @@ class _Run:
             lumen_out = lumen_report(self.lumen, model, working, self.feeds, turn,
                                      constrained.solution.lumen_multipliers)
             lumen_out["relaxed_violation_mm"] = constrained.solution.slack
+            lumen_out["hardware_active"] = _hardware_active(commands, self.limits)
             times["lumen_report"] = time.perf_counter() - t
 
         # lower bound: re-solve the relaxation from the final plan
@@ -748,6 +749,19 @@ class _Run:
             "rounding": rounding, "solver": solver, "lumen": lumen_out,
             "feeds": None if constrained is None else constrained.feeds_info,
         }
+
+
+def _hardware_active(commands: CommandSequence, limits: HardwareLimits) -> dict[str, Any]:
+    """Segments (1 = most distal) whose count or feed sits at a hardware bound."""
+    tol = 1e-9
+    return {
+        "pinches_at_max": [k + 1 for k, c in enumerate(commands.counts)
+                           if c == limits.max_pinches],
+        "feeds_at_min": [k + 1 for k, f in enumerate(commands.feeds_mm)
+                         if f <= limits.feed_min_mm + tol],
+        "feeds_at_max": [k + 1 for k, f in enumerate(commands.feeds_mm)
+                         if f >= limits.feed_max_mm - tol],
+    }
 
 
 def plan_tip(target_points_mm: Any, *, calibration: Calibration,
