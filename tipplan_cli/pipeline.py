@@ -137,6 +137,13 @@ def _diagnose(plan: PlanResult) -> list[str]:
                      f"{plan.errors.max:.2f} mm: the target bends more than {m} x "
                      f"{plan.calibration.theta_per_pinch_deg:.2f} deg per segment allows "
                      "(raise the profile's max_pinches or shorten --tip-length)")
+    free = plan.extras.get("unconstrained")
+    if free is not None and plan.feasible and plan.errors.rms > 2 * free["rms_mm"] + 0.1:
+        notes.append(f"keeping the tip inside the vessel costs fit: RMS {plan.errors.rms:.2f} mm "
+                     f"against {free['rms_mm']:.2f} mm without the lumen (which comes "
+                     f"{free['min_clearance_mm']:.2f} mm from the wall); more pinches (profile "
+                     f"max_pinches > {m}) or more segments (--segments {plan.n + 2}) would "
+                     "follow the vessel better")
     pts = np.asarray(plan.target_points_mm)
     first = pts[1] - pts[0]
     cos_z = float(first[2] / max(np.linalg.norm(first), 1e-12))
