@@ -22,6 +22,7 @@ from ..metrics import arc_length, resample_at_arc_length
 from ._lumen import (
     ACTIVE_TOLERANCE_MM,
     FEASIBILITY_TOLERANCE_MM,
+    MODEL_BUFFER_MM,
     PROFILE_SPACING_MM,
     Lumen,
     LumenModel,
@@ -29,9 +30,9 @@ from ._lumen import (
 from ._nlp import TARGET_KNOTS, GeneralSolution, general_nlp
 
 # refreshes of the lumen model (foot points, mesh correction) per constrained solve
-MAX_REFRESH = 5
+MAX_REFRESH = 4
 # the model has converged when its clearance at the samples moves less than this, mm
-REFRESH_TOLERANCE_MM = 2e-3
+REFRESH_TOLERANCE_MM = 5e-3
 
 
 def joint_arc_lengths(feeds: np.ndarray) -> np.ndarray:
@@ -113,7 +114,7 @@ def _solve_refreshing(run: Any, nlp: Any, u: np.ndarray, feeds: np.ndarray,
             kw.update(target_joints=target_at_feeds(run.polyline, feeds))
         if model is not None:
             kw.update(lumen=(model.foot, model.tangent, model.bound))
-        sol = nlp.solve(u, feeds, theta, m, **kw)
+        sol = nlp.solve(u, feeds, theta, m, warm=sol, **kw)
         solves += 1
         iterations += sol.iterations
         u, feeds = sol.u, sol.feeds
@@ -240,7 +241,7 @@ def lumen_report(lumen: Lumen, model: LumenModel | None, points_working: np.ndar
             i, f = int(where[idx, 0]), float(where[idx, 1])
             entry = {"segment": int(n - i), "fraction": f,
                      "s_mm": float(s_joint[i] + f * (s_joint[i + 1] - s_joint[i])),
-                     "clearance_mm": float(mc[idx] + lumen.margin_mm)}
+                     "clearance_mm": float(mc[idx] + lumen.margin_mm + MODEL_BUFFER_MM)}
             if multipliers is not None and multipliers.size == mc.size:
                 entry["relaxed_multiplier"] = float(multipliers[idx])
             active.append(entry)
