@@ -38,9 +38,9 @@ def chain(phi: np.ndarray, m: np.ndarray, theta: float, feeds: np.ndarray, *,
     -------
     points : (K, n+1, 3) float, mm, base first (row 0 = p_(n+1) = 0, row n = tip)
     rot : (K, n+1, 3, 3) float or None
-        ``rot[:, i]`` is the orientation of the segment ending at row i + 1 ... i.e. the
-        frame in which the bend of the next segment (base first) is applied: row 0 the
-        shaft (identity), row i the orientation R of the i-th segment from the base.
+        ``rot[:, 0]`` is the shaft (identity) and ``rot[:, i]`` the orientation R of the
+        i-th segment from the base (the segment from row i - 1 to row i); the bend of
+        segment i + 1 from the base is applied in the frame ``rot[:, i]``.
     """
     k, n = phi.shape
     a = m * theta

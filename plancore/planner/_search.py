@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._chain import chain_jacobian
-from ._rounding import Candidate, deep_polish, polish_many
+from ._rounding import Candidate, Problem, deep_polish, polish_many
 
 # weight of the soft bound |m| <= M of the relaxed magnitudes (residual per pinch over M)
 _BOUND_WEIGHT = 1.0
@@ -52,7 +52,7 @@ class BeamState:
     evaluated: int
 
 
-def _residuals(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray,
+def _residuals(problem: Problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
     """Residuals and Jacobian in (rolls, magnitudes) of a batch; fixed magnitudes get
     zero Jacobian columns.
@@ -77,7 +77,7 @@ def _residuals(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray,
     return np.concatenate([r, r_b], axis=1), np.concatenate([jac, j_b], axis=1)
 
 
-def relaxed_completion(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray, *,
+def relaxed_completion(problem: Problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray, *,
                        iterations: int, lam0: float = 1e-3, rtol: float = 0.0
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A few damped Gauss-Newton steps on rolls and free magnitudes, per instance.
@@ -100,7 +100,7 @@ def relaxed_completion(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray
     return phi, m, cost
 
 
-def relaxed_completion_numpy(problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray,
+def relaxed_completion_numpy(problem: Problem, phi: np.ndarray, m: np.ndarray, free: np.ndarray,
                              *, iterations: int, lam0: float = 1e-3
                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A few damped Gauss-Newton steps on rolls and free magnitudes, per instance.
@@ -141,7 +141,7 @@ def relaxed_completion_numpy(problem, phi: np.ndarray, m: np.ndarray, free: np.n
     return x[:, :n], x[:, n:], cost
 
 
-def beam_search(problem, mags: np.ndarray, rolls: np.ndarray, *, width: int,
+def beam_search(problem: Problem, mags: np.ndarray, rolls: np.ndarray, *, width: int,
                 spread: int = 0, iterations: int = 4, order: str = "base",
                 rng: np.random.Generator | None = None, jitter: float = 0.0) -> BeamState:
     """Fix the counts segment by segment, keeping the ``width`` best partial plans.
@@ -228,7 +228,7 @@ def count_moves(n: int, *, reach: int = 1) -> np.ndarray:
     return np.array(rows)
 
 
-def move_search(problem, counts: np.ndarray, rolls: np.ndarray, cost: float,
+def move_search(problem: Problem, counts: np.ndarray, rolls: np.ndarray, cost: float,
                 rng: np.random.Generator, *, moves: np.ndarray, iterations: int,
                 jitter: float, max_rounds: int, seen: dict[bytes, float] | None = None
                 ) -> tuple[np.ndarray, np.ndarray, float, int]:
@@ -325,9 +325,9 @@ EFFORTS: dict[str, SearchSettings] = {
 }
 
 
-def polish_starts(problem, counts: list, rolls: list, rng: np.random.Generator, *,
-                  starts: int, jitter: float, iterations: int = 30, kick: bool = False
-                  ) -> list[Candidate]:
+def polish_starts(problem: Problem, counts: list[np.ndarray], rolls: list[np.ndarray],
+                  rng: np.random.Generator, *, starts: int, jitter: float,
+                  iterations: int = 30, kick: bool = False) -> list[Candidate]:
     """Polish the rolls of each (counts, rolls) from ``starts`` starts, keep the best.
 
     Start 0 is the rolls as given; the others add normal jitter (``jitter`` and
@@ -373,9 +373,9 @@ def polish_starts(problem, counts: list, rolls: list, rng: np.random.Generator, 
                       float(cost[i, best[i]])) for i in range(c)]
 
 
-def search_counts(problem, mags: np.ndarray, rolls: np.ndarray, rng: np.random.Generator,
-                  settings: SearchSettings, *, extra: list | None = None
-                  ) -> tuple[list, int, int]:
+def search_counts(problem: Problem, mags: np.ndarray, rolls: np.ndarray, rng: np.random.Generator,
+                  settings: SearchSettings, *, extra: list[Candidate] | None = None
+                  ) -> tuple[list[Candidate], int, int]:
     """Beam search, multi-start polish of the survivors, local count moves, deep polish.
 
     Parameters

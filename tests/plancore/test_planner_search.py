@@ -16,7 +16,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from plancore import Calibration, HardwareLimits, InvalidValueError, forward_points
-from plancore.planner import EFFORT_MODES, PlannerOptions, plan_tip
+from plancore.planner import EFFORT_MODES, Lumen, PlannerOptions, plan_tip
 from plancore.planner._chain import chain, chain_jacobian
 from plancore.planner._kernels import kernels_for
 from plancore.planner._rounding import Problem
@@ -220,3 +220,38 @@ def test_prepare_target_of_the_reference_gives_two_mm_feeds(reference):
                           limits=HardwareLimits(max_pinches=4))
     assert prep.n == 10
     assert prep.feed_mm == pytest.approx(2.0, abs=1e-6)
+
+
+def _tube_clearance(points: np.ndarray, line: np.ndarray, radius: float,
+                    wire_radius: float, per_segment: int = 25) -> float:
+    """Smallest clearance of the wire's straight segments in a tube of constant radius
+    around a dense polyline, by brute force (distance to every centerline vertex)."""
+    t = np.linspace(0.0, 1.0, per_segment)[:, None, None]
+    samples = (points[:-1][None] * (1 - t) + points[1:][None] * t).reshape(-1, 3)
+    d = np.min(np.linalg.norm(samples[:, None, :] - line[None, :, :], axis=2), axis=1)
+    return float(np.min(radius - d - wire_radius))
+
+
+def test_the_search_keeps_the_lumen_at_least_as_well_as_legacy(reference):
+    """A narrow tube around a curve the counts cannot follow exactly: the new search's
+    plan keeps at least the clearance of the first planner's (never clearance for RMS)."""
+    folder, ref = reference
+    theta = math.radians(ref["theta_per_pinch_deg"])
+    limits = HardwareLimits(max_pinches=ref["max_pinches"])
+    # the first 12 mm of p05 (n = 6, a held-out target; kept short for the test's time)
+    points = np.loadtxt(folder / "p05.csv", delimiter=",", skiprows=1)[:49]
+    # a dense centerline (linear interpolation every 0.05 mm) continuing past both ends
+    s = np.linspace(0.0, 1.0, 400)[:, None]
+    dense = np.concatenate([points[:-1] + (points[1:] - points[:-1]) * u for u in s[:, 0]])
+    ahead = points[-1] + (points[-1] - points[-2]) / 0.25 * np.linspace(0.05, 2.0, 40)[:, None]
+    behind = np.column_stack([np.zeros(40), np.zeros(40), -np.linspace(0.05, 2.0, 40)])
+    line = np.concatenate([behind[::-1], dense, ahead])
+    radius, wire_radius = 0.40, 0.32
+    lumen = Lumen(line, np.full(line.shape[0], radius), wire_radius)
+    got = {}
+    for effort in ("legacy", "default"):
+        plan = plan_tip(points, calibration=Calibration(theta), limits=limits,
+                        lumen=lumen, effort=effort)
+        wire = plan.alignment.to_input_frame(plan.predicted_points_mm)
+        got[effort] = (_tube_clearance(wire, line, radius, wire_radius), plan.rms_mm)
+    assert got["default"][0] >= min(0.0, got["legacy"][0]) - 2e-3, got
