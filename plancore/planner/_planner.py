@@ -6,9 +6,11 @@ Pipeline of :meth:`Planner.plan` (units mm, rad):
 2. relaxed NLP (:mod:`._nlp`) from several seeded starts, the first the analytic LRA
    conversion of the target (:mod:`._lra`); for ``align="rigid"`` alternated with a
    Kabsch fit of the target onto the predicted shape;
-3. rounding (:mod:`._rounding`): candidates, multi-start roll polish, local search;
-   optionally the exact mode (:mod:`._exact`); for ``align="rigid"`` the rigid fit is
-   alternated with the roll polish once more;
+3. the count search: by default (:mod:`._search`) a base-first beam search scored by
+   relaxed completions, local pinch moves and a multi-start roll polish; with
+   ``effort="legacy"`` the first planner's rounding (:mod:`._rounding`); optionally
+   the exact mode (:mod:`._exact`); for ``align="rigid"`` the rigid fit is alternated
+   with the roll polish once more;
 4. rolls onto the hardware grid with the global roll (gauge) continuous;
 5. a re-solve of the relaxed NLP from the final plan, so that the reported relaxed
    optimum never exceeds the plan's objective.
