@@ -308,8 +308,8 @@ class SearchSettings:
 
     width: int = 6
     iterations: int = 12
-    jitters: tuple[float, ...] = (0.1,)
-    polish_top: int = 4
+    jitters: tuple[float, ...] = (0.1, 0.05)
+    polish_top: int = 2
     move_reach: int = 1
     move_rounds: int = 6
     move_iterations: int = 8
