@@ -233,8 +233,10 @@ def _tube_clearance(points: np.ndarray, line: np.ndarray, radius: float,
 
 
 def test_the_search_keeps_the_lumen_at_least_as_well_as_legacy(reference):
-    """A narrow tube around a curve the counts cannot follow exactly: the new search's
-    plan keeps at least the clearance of the first planner's (never clearance for RMS)."""
+    """A narrow tube around a curve the counts cannot follow exactly, where a plan that
+    keeps the clearance exists: the new search's plan keeps it (checked by brute force
+    against the tube), at least as well as the first planner's (never clearance for
+    RMS). Where no plan fits, which plan wins is the lumen stage's ranking (issue 10)."""
     folder, ref = reference
     theta = math.radians(ref["theta_per_pinch_deg"])
     limits = HardwareLimits(max_pinches=ref["max_pinches"])
@@ -246,7 +248,7 @@ def test_the_search_keeps_the_lumen_at_least_as_well_as_legacy(reference):
     ahead = points[-1] + (points[-1] - points[-2]) / 0.25 * np.linspace(0.05, 2.0, 40)[:, None]
     behind = np.column_stack([np.zeros(40), np.zeros(40), -np.linspace(0.05, 2.0, 40)])
     line = np.concatenate([behind[::-1], dense, ahead])
-    radius, wire_radius = 0.40, 0.32
+    radius, wire_radius = 0.45, 0.32
     lumen = Lumen(line, np.full(line.shape[0], radius), wire_radius)
     got = {}
     for effort in ("legacy", "default"):
@@ -254,4 +256,5 @@ def test_the_search_keeps_the_lumen_at_least_as_well_as_legacy(reference):
                         lumen=lumen, effort=effort)
         wire = plan.alignment.to_input_frame(plan.predicted_points_mm)
         got[effort] = (_tube_clearance(wire, line, radius, wire_radius), plan.rms_mm)
+    assert got["default"][0] >= -2e-3, got
     assert got["default"][0] >= min(0.0, got["legacy"][0]) - 2e-3, got
