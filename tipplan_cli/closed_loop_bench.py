@@ -130,6 +130,7 @@ def summary(results: Sequence[PairResult], models: Sequence[ExecutionModel]) -> 
     for r in results:
         per_model.setdefault(r.model_name, []).append(r)
     replan = np.concatenate([r.replan_s for r in results]) if results else np.zeros(1)
+    cpu = np.concatenate([r.replan_cpu_s for r in results]) if results else np.zeros(1)
     for m in models:
         rs = per_model[m.name]
         paper = [r for r in rs if r.label in TABLE_SHAPES]
@@ -149,6 +150,9 @@ def summary(results: Sequence[PairResult], models: Sequence[ExecutionModel]) -> 
     out["replan_ms"] = {"median": 1e3 * float(np.median(replan)),
                         "p95": 1e3 * float(np.quantile(replan, 0.95)),
                         "max": 1e3 * float(replan.max()), "count": int(replan.size)}
+    out["replan_cpu_ms"] = {"median": 1e3 * float(np.median(cpu)),
+                            "p95": 1e3 * float(np.quantile(cpu, 0.95)),
+                            "max": 1e3 * float(cpu.max())}
     return out
 
 

@@ -30,15 +30,18 @@ def chain_with_orientation(rolls: np.ndarray, bends: np.ndarray,
     rolls = np.asarray(rolls, dtype=float)
     bends = np.asarray(bends, dtype=float)
     n_b, r = bends.shape
-    feeds = np.broadcast_to(np.asarray(feeds, dtype=float), (n_b, r))
+    feeds = np.asarray(feeds, dtype=float)
+    per_row = feeds.ndim == 2
     points = np.zeros((n_b, r + 1, 3))
-    orientation = np.broadcast_to(np.eye(3), (n_b, 3, 3)).copy()
     if r == 0:
-        return points, orientation
+        return points, np.repeat(np.eye(3)[None], n_b, axis=0)
     mats = bend_matrices(rolls, bends)
+    orientation = mats[:, r - 1]
     for row, k in enumerate(range(r - 1, -1, -1), start=1):
-        orientation = orientation @ mats[:, k]
-        points[:, row] = points[:, row - 1] + feeds[:, k, None] * orientation[:, :, 2]
+        if row > 1:
+            orientation = orientation @ mats[:, k]
+        step = feeds[:, k, None] if per_row else feeds[k]
+        points[:, row] = points[:, row - 1] + step * orientation[:, :, 2]
     return points, orientation
 
 

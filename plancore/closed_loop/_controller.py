@@ -44,10 +44,10 @@ class ClosedLoopOptions:
     spread_prior : SpreadPrior, prior of the pinch-to-pinch spread sigma_p
     max_extra_pinches : int, corrective pinches allowed per segment (the segment's
         total stays within the hardware's max pinches)
-    variance_weight : float, weight of the future-noise term in the re-plan (0 = plain
-        least squares, the default: the term is the open-loop variance and overstates
-        what later segments cannot correct; 1 = expected squared error without
-        feedback). A corrective pinch is always charged its own full variance.
+    variance_weight : float, weight of the future-noise term in the re-plan (1, the
+        default: expected squared error; 0 = plain least squares, which adds pinches to
+        chase small errors and so adds their scatter: worse on the simulated wires). A
+        corrective pinch is always charged its own full variance.
     terminal_variance : charge the re-plan with the variance of the segment bent last
         (at the base: its scatter swings the whole tip and nothing can correct it),
         weighted 1; independent of ``variance_weight``
@@ -57,7 +57,7 @@ class ClosedLoopOptions:
     roll_sigma_rad: float = math.radians(5.0)
     spread_prior: SpreadPrior = field(default_factory=SpreadPrior)
     max_extra_pinches: int = 2
-    variance_weight: float = 0.0
+    variance_weight: float = 1.0
     terminal_variance: bool = False
     lm_iterations: int = 12
     count_rounds: int = 4
@@ -107,7 +107,8 @@ class CycleReport:
     predicted_mm : (n+1, 3) float, mm, finished tip predicted from here
     predicted_rms_mm : float, mm, its RMS joint error to the target
     expected_rms_mm : float, mm, with the future noise (sqrt of expected mean square)
-    replan_time_s, fit_time_s : float, s
+    replan_time_s, fit_time_s : float, s, wall time
+    replan_cpu_s : float, s, process CPU time of the re-plan (load-independent)
     """
 
     segment: int
@@ -122,6 +123,7 @@ class CycleReport:
     expected_rms_mm: float
     replan_time_s: float
     fit_time_s: float
+    replan_cpu_s: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {"segment": self.segment, "pinches_on_segment": self.pinches_on_segment,
@@ -133,7 +135,8 @@ class CycleReport:
                     "counts": list(self.remaining.counts)},
                 "predicted_rms_mm": self.predicted_rms_mm,
                 "expected_rms_mm": self.expected_rms_mm,
-                "replan_ms": 1e3 * self.replan_time_s, "fit_ms": 1e3 * self.fit_time_s}
+                "replan_ms": 1e3 * self.replan_time_s, "replan_cpu_ms": 1e3 * self.replan_cpu_s,
+                "fit_ms": 1e3 * self.fit_time_s}
 
 
 class ClosedLoopController:
@@ -259,7 +262,7 @@ class ClosedLoopController:
             spread=self.options.spread_prior)
         t_fit = time.perf_counter() - t0
         self.awaiting_frame = False
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         plan_a = self._replan(fit.distal_mm)
         extra = False
         if self._may_add_pinch(fit):
@@ -273,7 +276,7 @@ class ClosedLoopController:
         if not extra:
             self.rolls[j:] = plan_a.rolls_rad
             self.counts[j:] = plan_a.counts
-        t_replan = time.perf_counter() - t1
+        t_replan, c_replan = time.perf_counter() - t1, time.process_time() - c1
         remaining = None
         if j < self.n:
             remaining = CommandSequence(tuple(chosen.rolls_rad),
@@ -286,7 +289,7 @@ class ClosedLoopController:
             extra_pinch=extra, remaining=remaining, predicted_mm=chosen.predicted_mm,
             predicted_rms_mm=math.sqrt(chosen.cost_mm2 / npts),
             expected_rms_mm=math.sqrt(chosen.expected_mm2 / npts),
-            replan_time_s=t_replan, fit_time_s=t_fit)
+            replan_time_s=t_replan, fit_time_s=t_fit, replan_cpu_s=c_replan)
         self.reports.append(report)
         return report
 

@@ -46,6 +46,7 @@ class ReplanResult:
     variance_mm2 : float, mm^2, the future-noise part of the expected cost
     evaluations : int, chain evaluations (batched rows)
     wall_time_s : float, s
+    cpu_time_s : float, s, process CPU time (what the re-plan costs on an idle machine)
     """
 
     rolls_rad: np.ndarray
@@ -55,6 +56,7 @@ class ReplanResult:
     variance_mm2: float
     evaluations: int
     wall_time_s: float
+    cpu_time_s: float = 0.0
 
     @property
     def expected_mm2(self) -> float:
@@ -172,7 +174,7 @@ def replan_remaining(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.
     -------
     ReplanResult
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     target = np.asarray(target_mm, dtype=float)
     distal = np.asarray(distal_mm, dtype=float)
     feeds = np.asarray(feeds_mm, dtype=float)
@@ -202,7 +204,12 @@ def replan_remaining(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.
         if not cand_c:
             break
         cc, cr = np.array(cand_c), np.array(cand_r)
-        pr, pc = _polish(prob, cr, cc, lm_iterations)
+        # screen every move with a short polish, then polish the most promising fully
+        pr, pc = _polish(prob, cr, cc, min(3, lm_iterations))
+        exp = pc + prob.variance(pr, cc)
+        top = np.argsort(exp)[:3]
+        pr, pc = _polish(prob, pr[top], cc[top], lm_iterations)
+        cc = cc[top]
         exp = pc + prob.variance(pr, cc)
         k = int(np.argmin(exp))
         if exp[k] >= best_exp - 1e-12:
@@ -215,7 +222,7 @@ def replan_remaining(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.
     var = float(prob.variance(wrapped, counts)[0])
     pred = compose(wrapped, counts * prob.theta, feeds, distal)[0]
     return ReplanResult(wrapped[0], counts[0].astype(int), pred, float(np.sum(res**2)), var,
-                        prob.evaluations, time.perf_counter() - t0)
+                        prob.evaluations, time.perf_counter() - t0, time.process_time() - c0)
 
 
 def pinch_once(distal_mm: np.ndarray, roll_rad: float, theta_rad: float) -> np.ndarray:

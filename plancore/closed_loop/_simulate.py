@@ -71,7 +71,8 @@ class PairResult:
     true_theta_rad : (N,) float, rad, each wire's bend per pinch
     theta_trace_rad, theta_sd_trace_rad : (N, n) float, rad, estimate after each segment
     sigma_trace_rad : (N, n) float, rad, posterior mean of the spread after each segment
-    replan_s : (M,) float, s, every re-plan (M = frames)
+    replan_s : (M,) float, s, wall time of every re-plan (M = frames)
+    replan_cpu_s : (M,) float, s, its process CPU time
     extra_pinches : (N,) int, corrective pinches per wire
     examples_open, examples_closed : (k, n+1, 3) float, mm, a few finished wires
     target_mm : (n+1, 3) float, mm
@@ -95,6 +96,7 @@ class PairResult:
     target_mm: np.ndarray
     prior_sd_rad: float
     model_name: str = ""
+    replan_cpu_s: np.ndarray | None = None
 
     @property
     def n_wires(self) -> int:
@@ -124,6 +126,9 @@ class PairResult:
             "replan_ms": {"median": 1e3 * float(np.median(self.replan_s)),
                           "p95": 1e3 * float(np.quantile(self.replan_s, 0.95)),
                           "max": 1e3 * float(self.replan_s.max())},
+            "replan_cpu_ms": {"median": 1e3 * float(np.median(self.replan_cpu_s)),
+                              "p95": 1e3 * float(np.quantile(self.replan_cpu_s, 0.95)),
+                              "max": 1e3 * float(self.replan_cpu_s.max())},
             "extra_pinches_per_wire": float(self.extra_pinches.mean()),
             "per_joint_mean_mm": {"open_plane": self.open_plane.mean(axis=0).tolist(),
                                   "closed_plane": self.closed_plane.mean(axis=0).tolist()},
@@ -168,6 +173,7 @@ def run_pair_task(task: PairTask) -> PairResult:
     true = np.zeros(n_w)
     extra = np.zeros(n_w, dtype=int)
     replan: list[float] = []
+    replan_cpu: list[float] = []
     ex_o, ex_c = [], []
     for i in range(n_w):
         draws = WireDraws.draw(n, slots, rng)
@@ -188,6 +194,7 @@ def run_pair_task(task: PairTask) -> PairResult:
         for rep in ctrl.reports:
             last[rep.segment] = rep
             replan.append(rep.replan_time_s)
+            replan_cpu.append(rep.replan_cpu_s)
         for s in range(1, n + 1):
             out["th"][i, s - 1] = last[s].posterior.theta_mean_rad
             out["sd"][i, s - 1] = last[s].posterior.theta_sd_rad
@@ -199,7 +206,8 @@ def run_pair_task(task: PairTask) -> PairResult:
     prior_sd = task.calibration.theta_std_rad or 0.1 * task.calibration.theta_per_pinch_rad
     return PairResult(task.label, out["op"], out["cp"], out["o3"], out["c3"], true, out["th"],
                       out["sd"], out["sg"], np.array(replan), extra, np.array(ex_o),
-                      np.array(ex_c), target, prior_sd, task.model.name)
+                      np.array(ex_c), target, prior_sd, task.model.name,
+                      np.array(replan_cpu))
 
 
 def fitted_model(noise: Any, name: str = "fitted") -> ExecutionModel:

@@ -186,7 +186,9 @@ def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limit
         print("\n" + text)
     rp = result["replan_ms"]
     print(f"\nre-plan time: median {rp['median']:.1f} ms, p95 {rp['p95']:.1f} ms, "
-          f"worst {rp['max']:.1f} ms over {rp['count']} re-plans")
+          f"worst {rp['max']:.1f} ms over {rp['count']} re-plans (wall); CPU: median "
+          f"{result['replan_cpu_ms']['median']:.1f} ms, p95 {result['replan_cpu_ms']['p95']:.1f}"
+          f" ms, worst {result['replan_cpu_ms']['max']:.1f} ms")
     print(f"\nwrote {args.out / 'closed_loop.json'}"
           + "".join(f", {f}" for f in result["figures"].values()))
     return 0
