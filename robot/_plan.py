@@ -89,7 +89,8 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     plancore.PlanFormatError
         Bad structure, version or checksum.
     PlanRefusedError
-        Another profile or calibration or a penetrating tip (unless ``force``), or
+        Another profile or calibration, a penetrating tip or a plan marked as not
+        staying inside the vessel (its ``lumen`` not feasible) (unless ``force``), or
         commands outside the limits or not fitting the wire.
     """
     verify(document)
@@ -156,7 +157,7 @@ def _penetration(document: dict[str, Any]) -> str | None:
     anatomy = document.get("anatomy")
     fit = anatomy.get("fit_check") if isinstance(anatomy, dict) else None
     if not isinstance(fit, dict) or fit.get("penetrates_wall") is not True:
-        return None
+        return _lumen_mismatch(document)
     where = ""
     if isinstance(fit.get("min_clearance_mm"), int | float):
         where = f" (clearance {fit['min_clearance_mm']:.3f} mm"
@@ -164,6 +165,19 @@ def _penetration(document: dict[str, Any]) -> str | None:
             where += f" at point {fit['worst_point']} of the planned tip, 0 = base"
         where += ")"
     return f"its fit check says the planned tip penetrates the vessel wall{where}"
+
+
+def _lumen_mismatch(document: dict[str, Any]) -> str | None:
+    """A plan whose planner found no shape inside the vessel (field ``lumen``)."""
+    lumen = document.get("lumen")
+    if not isinstance(lumen, dict) or lumen.get("feasible", True) is not False:
+        return None
+    narrow = lumen.get("narrowest") or {}
+    return (f"no plan stays inside the vessel: the planned tip comes within "
+            f"{lumen.get('min_clearance_mm', float('nan')):.3f} mm of the wall (required "
+            f"{lumen.get('required_clearance_mm', float('nan')):.3f} mm) at "
+            f"{narrow.get('s_mm', float('nan')):.1f} mm along the tip (segment "
+            f"{narrow.get('segment', '?')})")
 
 
 def _profile_mismatch(document: dict[str, Any], profile: RobotProfile) -> list[str]:

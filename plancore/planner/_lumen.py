@@ -34,7 +34,10 @@ from .._errors import InvalidValueError, check_finite_scalar, check_points
 WallDistance = Callable[[np.ndarray], np.ndarray]
 
 # sample points per straight segment (fractions j / SAMPLES_PER_SEGMENT, j = 1..q)
-SAMPLES_PER_SEGMENT = 4
+SAMPLES_PER_SEGMENT = 6
+# the model's bound sits this far inside the margin: between its samples (a segment may be
+# 5 mm long) the clearance of a straight segment in a curved vessel dips a little, mm
+MODEL_BUFFER_MM = 0.005
 # spacing of the reported clearance profile along the wire, mm
 PROFILE_SPACING_MM = 0.05
 # smoothing of the tube distance at the centerline (mm): sqrt(d^2 + eps^2)
@@ -231,7 +234,7 @@ class LumenModel:
             self.correction = tube - wall
         else:
             self.correction = np.zeros_like(tube)
-        self.bound = radius - self.correction - lum.required_distance_mm
+        self.bound = radius - self.correction - lum.required_distance_mm - MODEL_BUFFER_MM
         new = self.clearance(points[None])[0]
         return math.inf if old is None else float(np.max(np.abs(new - old)))
 
@@ -242,9 +245,8 @@ class LumenModel:
         return np.sqrt(np.einsum("...sk,...sk->...s", perp, perp) + _EPS_MM**2)
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
-        """Model clearance minus the margin at the samples: (K, n+1, 3) -> (K, S) mm.
-
-        >= 0 where the constraint holds.
+        """Model clearance minus the margin (and MODEL_BUFFER_MM) at the samples:
+        (K, n+1, 3) -> (K, S) mm; >= 0 where the constraint holds.
         """
         return self.bound - self._line_distance(self.samples(points))
 

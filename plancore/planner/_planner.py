@@ -64,6 +64,9 @@ EFFORT_MODES = ("legacy", *EFFORTS)
 _EXACT_FIT_COST = 1e-18
 # best count vectors of the search that are re-polished with the lumen penalty
 _LUMEN_CANDIDATES = 6
+# further count vectors whose rolls and feeds are re-optimised when the best one cannot be
+# kept inside
+_LUMEN_RETRIES = 3
 
 
 @dataclass(frozen=True)
@@ -232,6 +235,7 @@ class Planner:
             Degenerate target, limits violated, or exact mode for n > 6.
         """
         t_start = time.perf_counter()
+        c_start = time.process_time()
         if align not in ALIGN_MODES:
             raise fail("align", align, " or ".join(ALIGN_MODES))
         if align == "rigid" and shaft_direction is not None:
@@ -271,7 +275,8 @@ class Planner:
         if shaft_direction is not None:
             target_info["shaft_direction"] = [float(v) for v in np.ravel(shaft_direction)]
         solver = SolverStats(**{**result["solver"],
-                                "wall_time_s": time.perf_counter() - t_start})
+                                "wall_time_s": time.perf_counter() - t_start,
+                                "cpu_time_s": time.process_time() - c_start})
         return PlanResult(
             commands=result["commands"], wire=wire_out, calibration=self.calibration,
             limits=self.limits, alignment=result["alignment"],
@@ -312,6 +317,7 @@ class _Run:
                                                                   prep.origin_mm)
         self.penalty: LumenPenalty | None = None
         self.pool: list[Candidate] = []
+        self.kept: list[Candidate] = []
 
     # -------------------------------------------------------------- relaxed stage --
     def _solve(self, u0: np.ndarray, target: np.ndarray) -> RelaxedSolution:
@@ -467,19 +473,40 @@ class _Run:
             return Candidate(cand.counts, out.x[0], float(out.cost[0]))
         return cand
 
-    def keep_inside(self, problem: Problem, cand: Candidate) -> Candidate:
+    def keep_inside(self, problem: Problem, cand: Candidate, *, rounds: int = 3,
+                    max_iter: int = 30, rtol: float = 1e-10) -> Candidate:
         """Refresh the lumen model at a candidate's shape and re-polish until the model
-        (now corrected against the wall there) agrees that it keeps the clearance."""
+        (now corrected against the wall there) agrees that it keeps the clearance.
+
+        Returns the candidate with its cost including the penalty (0 penalty when it
+        keeps the clearance plus the penalty's buffer everywhere).
+        """
         model = self.penalty.model
-        for _ in range(3):
+        for _ in range(rounds):
             change = model.refresh(self._points(cand.counts, cand.rolls))
+            cost = float(problem.cost(cand.rolls, cand.counts)[0])
+            if cost <= cand.cost * (1 + 1e-12):  # no penalty at this shape: inside
+                return Candidate(cand.counts, cand.rolls, cost)
             out = polish_rolls(self.kernels, cand.counts[None], cand.rolls[None], self.theta,
-                               self.feeds, problem.target, max_iter=30, rtol=1e-10,
+                               self.feeds, problem.target, max_iter=max_iter, rtol=rtol,
                                lumen=problem.lumen)
             cand = Candidate(cand.counts, out.x[0], float(out.cost[0]))
             if change < FEASIBILITY_TOLERANCE_MM:
                 break
         return cand
+
+    def _rank(self, problem: Problem, cand: Candidate) -> tuple[bool, float]:
+        """Plans that keep the clearance first, then by fit (mean squared error, mm^2);
+        plans that do not, by their violation (mm). The penalty only steers polishing."""
+        if self._violates(problem, cand):
+            return True, float(problem.violation(cand.rolls, cand.counts)[0])
+        fit = self.kernels.cost(np.atleast_2d(cand.rolls),
+                                np.atleast_2d(np.asarray(cand.counts, dtype=float)),
+                                self.theta, problem.feeds, problem.target)
+        return False, float(fit[0])
+
+    def _violates(self, problem: Problem, cand: Candidate) -> bool:
+        return bool(problem.violation(cand.rolls, cand.counts)[0] > FEASIBILITY_TOLERANCE_MM)
 
     def refine_feeds(self, problem: Problem, cand: Candidate
                      ) -> tuple[Candidate, Problem, dict[str, Any]]:
@@ -497,7 +524,7 @@ class _Run:
         new = self.refine(new_problem, start)
         if self.penalty is not None:
             new = self.keep_inside(new_problem, new)
-        if new.cost < cand.cost:
+        if self._rank(new_problem, new) < self._rank(problem, cand):
             return new, new_problem, ref.feeds_info
         self.feeds = old_feeds
         if model is not None:  # back to the model at the kept candidate
@@ -573,8 +600,24 @@ class _Run:
             pool = sorted(self.pool, key=lambda c: c.cost)[:_LUMEN_CANDIDATES]
             if not any(np.array_equal(c.counts, best.counts) for c in pool):
                 pool.insert(0, best)
-            kept = [self.keep_inside(problem, c) for c in pool]
-            best = min(kept, key=lambda c: c.cost)
+            kept = [self.keep_inside(problem, c, rounds=1, max_iter=15, rtol=1e-6)
+                    for c in pool]
+            self.kept = sorted(kept, key=lambda c: self._rank(problem, c))
+            best = self.keep_inside(problem, min(kept, key=lambda c: self._rank(problem, c)))
+            if problem.violation(best.rolls, best.counts)[0] > 0.0 or \
+                    best.cost > float(self.kernels.cost(
+                        best.rolls[None], best.counts[None].astype(float), self.theta,
+                        self.feeds, target)[0]) * (1 + 1e-9):
+                # no count vector of the pool keeps the clearance: search on the
+                # penalised problem (counts that give room), then keep it inside
+                seen = {c.counts.tobytes(): c for c in kept}
+                found, moves = local_search(problem, best, relaxed_rolls, self.rng,
+                                            starts=self.opt.polish_starts,
+                                            jitter=self.opt.roll_jitter_rad,
+                                            max_moves=self.opt.max_moves,
+                                            top=self.opt.local_search_top, seen=seen)
+                self.moves += moves
+                best = self.keep_inside(problem, found)
             naive_polished = self.keep_inside(problem, naive_polished)
             # the model was last refreshed at another candidate: back to the winner
             penalty.model.refresh(self._points(best.counts, best.rolls))
@@ -582,6 +625,19 @@ class _Run:
         if constrained is not None:
             t = time.perf_counter()
             refined, refined_problem, info = self.refine_feeds(problem, best)
+            if self.penalty is not None and self._violates(refined_problem, refined):
+                # the winner cannot be kept inside: the next count vectors of the pool,
+                # each with its rolls and feeds re-optimised under the constraint
+                base_problem, base_feeds = problem, self.feeds
+                for cand in self.kept[1:_LUMEN_RETRIES + 1]:
+                    self.feeds = base_feeds
+                    alt, alt_problem, alt_info = self.refine_feeds(base_problem, cand)
+                    if self._rank(alt_problem, alt) < self._rank(refined_problem, refined):
+                        refined, refined_problem, info = alt, alt_problem, alt_info
+                    if not self._violates(refined_problem, refined):
+                        break
+                self.feeds = refined_problem.feeds
+                self.penalty.model.refresh(self._points(refined.counts, refined.rolls))
             if refined is not best:
                 best, problem, target = refined, refined_problem, refined_problem.target
                 naive_polished = best  # the naive plan was planned on other feeds
@@ -644,6 +700,7 @@ class _Run:
             lumen_out = lumen_report(self.lumen, model, working, self.feeds, turn,
                                      constrained.solution.lumen_multipliers)
             lumen_out["relaxed_violation_mm"] = constrained.solution.slack
+            lumen_out["hardware_active"] = _hardware_active(commands, self.limits)
             times["lumen_report"] = time.perf_counter() - t
 
         # lower bound: re-solve the relaxation from the final plan
@@ -692,6 +749,19 @@ class _Run:
             "rounding": rounding, "solver": solver, "lumen": lumen_out,
             "feeds": None if constrained is None else constrained.feeds_info,
         }
+
+
+def _hardware_active(commands: CommandSequence, limits: HardwareLimits) -> dict[str, Any]:
+    """Segments (1 = most distal) whose count or feed sits at a hardware bound."""
+    tol = 1e-9
+    return {
+        "pinches_at_max": [k + 1 for k, c in enumerate(commands.counts)
+                           if c == limits.max_pinches],
+        "feeds_at_min": [k + 1 for k, f in enumerate(commands.feeds_mm)
+                         if f <= limits.feed_min_mm + tol],
+        "feeds_at_max": [k + 1 for k, f in enumerate(commands.feeds_mm)
+                         if f >= limits.feed_max_mm - tol],
+    }
 
 
 def plan_tip(target_points_mm: Any, *, calibration: Calibration,
