@@ -132,8 +132,9 @@ def _arc_length_at(points: np.ndarray, s: np.ndarray, point: np.ndarray) -> floa
 def _progress(enabled: bool):
     from tqdm import tqdm  # noqa: PLC0415
 
-    return tqdm(total=4, desc="anatomy", unit="step", file=sys.stderr, disable=not enabled,
-                leave=False)
+    # disable=None: tqdm shows the bar only when stderr is a terminal (not in a pipe/log)
+    return tqdm(total=4, desc="anatomy", unit="step", file=sys.stderr,
+                disable=None if enabled else True, leave=False)
 
 
 def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_PATH,

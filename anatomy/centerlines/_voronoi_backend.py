@@ -79,8 +79,9 @@ def _prune_seed_stubs(paths: list[np.ndarray], seed_nodes: set[int], graph: Voro
 def _progress(enabled: bool, total: int):
     from tqdm import tqdm  # noqa: PLC0415 - only when progress is wanted
 
+    # disable=None: tqdm shows the bar only when stderr is a terminal (not in a pipe/log)
     return tqdm(total=total, desc="centerlines", unit="step", file=sys.stderr,
-                disable=not enabled, leave=False)
+                disable=None if enabled else True, leave=False)
 
 
 def extract_voronoi(vessel: VesselMesh, *, inlet: int | None = None,

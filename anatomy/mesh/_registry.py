@@ -115,6 +115,9 @@ def read_raw(path: str | Path, **options) -> RawMesh:
     """
     _ensure_builtin_readers()
     p = Path(path)
+    if p.is_dir():
+        raise MeshFileError(f"mesh file {p} is a folder; give --vessel the surface mesh file "
+                            f"inside it ({', '.join(supported_suffixes())})")
     if not p.is_file():
         raise MeshFileError(f"mesh file {p} does not exist (give --vessel PATH to a surface "
                             f"mesh: {', '.join(supported_suffixes())})")

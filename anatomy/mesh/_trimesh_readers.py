@@ -11,9 +11,35 @@ from .._errors import MeshFileError
 from ._registry import RawMesh, register_reader, stated_space_in_header
 
 
+def _check_stl_bytes(path: Path) -> None:
+    """Refuse bytes that are neither binary STL (84 + 50 n bytes for the n triangles its
+    header states) nor ASCII STL text, before a parser guesses an encoding."""
+    try:
+        size = path.stat().st_size
+        with path.open("rb") as fh:
+            head = fh.read(84)
+            rest = fh.read(4096)
+    except OSError as exc:
+        raise MeshFileError(f"mesh file {path}: cannot read ({exc.strerror})") from None
+    if len(head) == 84 and size == 84 + 50 * int.from_bytes(head[80:84], "little"):
+        return  # binary STL
+    text = head + rest
+    if text.lstrip().lower().startswith(b"solid"):
+        try:
+            text.decode("ascii")
+            return  # ASCII STL
+        except UnicodeDecodeError:
+            pass
+    raise MeshFileError(f"mesh file {path}: not an STL file (neither binary STL, whose size "
+                        "matches its triangle count, nor ASCII STL text starting with "
+                        "'solid'); is the file complete, and is it a surface mesh?")
+
+
 @register_reader((".stl", ".obj", ".ply", ".off"), "trimesh")
 def read_with_trimesh(path: Path) -> RawMesh:
     """Read ``path`` as one triangle mesh without merging or repairing anything."""
+    if path.suffix.lower() == ".stl":
+        _check_stl_bytes(path)
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # noqa: BLE001 - trimesh's parsers raise arbitrary types on bad bytes

@@ -30,7 +30,9 @@ def polygon_chord(theta: float | np.ndarray, n: int, segment_length_mm: float) -
 
 def _check_chord_inputs(chord_mm: float, n: int, segment_length_mm: float) -> tuple:
     n = check_int("segments (n)", n, low=2)
-    l = check_finite_scalar("segment_length_mm", segment_length_mm, low=0, low_open=True)
+    # a wire segment is millimetres long: 1e300 mm is a typo, and overflows the equation
+    l = check_finite_scalar("segment_length_mm", segment_length_mm, low=0, high=1000.0,
+                            low_open=True)
     domain = (f"0 < chord < n * l = {n * l:g} mm (open interval: a straight wire or a closed "
               "loop has no unique bend)")
     try:
@@ -40,6 +42,9 @@ def _check_chord_inputs(chord_mm: float, n: int, segment_length_mm: float) -> tu
     if not 0 < c < n * l:
         raise fail("chord_mm", c, f"0 < chord < n * l = {n * l:g} mm (open interval: "
                                   "a straight wire or a closed loop has no unique bend)")
+    if c < 1e-6 * n * l:  # below float resolution of the equation: no measurable chord
+        raise fail("chord_mm", c, f"a measurable chord, at least {1e-6 * n * l:.3g} mm "
+                                  f"(1e-6 of n * l = {n * l:g} mm)")
     return c, n, l
 
 
@@ -63,7 +68,11 @@ def solve_chord(chord_mm: float, n: int, segment_length_mm: float) -> float:
     def residual(theta: float) -> float:
         return float(polygon_chord(theta, n, l)) - c
 
-    return float(optimize.brentq(residual, 0.0, upper, xtol=1e-15, rtol=1e-14))
+    try:
+        return float(optimize.brentq(residual, 0.0, upper, xtol=1e-15, rtol=1e-14))
+    except ValueError:  # no sign change: the chord cannot be resolved in floating point
+        raise fail("chord_mm", c, f"a chord the equation can resolve for n = {n}, l = {l:g} mm"
+                   ) from None
 
 
 @dataclass(frozen=True)

@@ -2,9 +2,21 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from plancore import Calibration, HardwareLimits
+
+
+def seed_int(text: str) -> int:
+    """argparse type of a ``--seed``: an integer >= 0 (numpy's seeds are non-negative)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is negative; give an integer >= 0")
+    return value
 
 
 def load_robot_setup(profile_path: Path | None):

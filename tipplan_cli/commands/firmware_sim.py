@@ -28,6 +28,7 @@ from robot import (
     serve_tcp,
 )
 from robot._auth import SECRET_ENV, SECRET_FILE_ENV, load_secret
+from tipplan_cli.commands._common import seed_int
 
 NAME = "firmware-sim"
 HELP = "run the virtual robot (firmware protocol + simulated wire) on TCP or a pty"
@@ -47,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                             "picks a free one")
     where.add_argument("--pty", action="store_true",
                        help="serve on a new pseudo-terminal (its path is printed)")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=seed_int, default=0,
                    help="seed of noise, faults and boot ids (default 0)")
     p.add_argument("--noise", default="", metavar="K=V,...",
                    help="execution noise sigmas: wire=DEG (per wire), pinch=DEG (per pinch), "

@@ -22,7 +22,7 @@ from plancore import Calibration, InvalidValueError, Wire
 from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv
 
 from .. import pipeline
-from ._common import load_robot_setup
+from ._common import load_robot_setup, seed_int
 
 NAME = "plan"
 HELP = "plan a tip: vessel mesh + named path (default: the phantom), or a point target"
@@ -98,7 +98,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     pl.add_argument("--effort", choices=EFFORT_MODES, default="default",
                     help="count search: default (fast), thorough (wider search, up to "
                          "about 2 s per plan), legacy (the first planner's rounding)")
-    pl.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    pl.add_argument("--seed", type=seed_int, default=0,
+                    help="seed of the random starts, an integer >= 0 (default 0)")
     pl.add_argument("--force", action="store_true",
                     help="compile (and send) a plan whose calibration or limits differ from "
                          "the profile's")
@@ -143,6 +144,10 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
     wire = Wire(tip_length_mm=args.tip_length)
     options = {"segment_length_mm": args.segment_length, "exact": args.exact,
                "rng": np.random.default_rng(args.seed), "effort": args.effort}
+    if args.path is not None and not args.path.strip():
+        raise InvalidValueError("--path is empty; give a path name such as ica_pcom or "
+                                "port0_port3 ('plan-tip ports --vessel MESH' lists the ports), "
+                                "or leave --path out for the default ica_pcom")
     if args.target is not None:
         if args.path is not None or args.units is not None:
             raise InvalidValueError("--path and --units are for --vessel meshes; a --target "
