@@ -96,6 +96,9 @@ def load_landmarks(path: str | Path, *, mesh_system: str = "RAS", units: str = "
     except json.JSONDecodeError as exc:
         raise LandmarkError(f"landmarks {p}: not valid JSON (line {exc.lineno}: {exc.msg})"
                             ) from None
+    except RecursionError:
+        raise LandmarkError(f"landmarks {p}: JSON nested too deeply to be a landmarks file"
+                            ) from None
     target = normalize_system(mesh_system)
     out = Landmarks(source=str(p))
     if isinstance(doc, dict) and isinstance(doc.get("markups"), list):

@@ -1,0 +1,725 @@
+"""Benchmark: a seeded corpus of bad inputs of every kind, each bounded in time.
+
+One command::
+
+    python benchmarks/bench_robustness.py            # the whole corpus (a few minutes)
+    python benchmarks/bench_robustness.py --quick    # a smaller seeded sample
+
+Kinds of case (issue 9):
+
+- ``files``: malformed meshes (random bytes, truncated, empty, a folder, NaN), point
+  targets (text, NaN, one point, metres), landmarks (deep nesting, wrong types);
+- ``plans``: a good sealed plan edited and re-sealed with the README's checksum recipe
+  (segment counts, feed sums, huge rolls, numbers as text, booleans, missing and
+  mistyped fields, deep nesting, a penetrating fit check), through ``send --dry-run``
+  and ``export``;
+- ``cli``: out-of-range command-line values (calibrate, seeds, tip length, theta, ...);
+- ``outdir``: output-folder cases (--out a file, /, under a file, the run's own input
+  inside --out, a user's file at an output name, export --out onto the plan or a
+  folder); the files that must survive are hashed before and after;
+- ``link``: link abuse on 127.0.0.1 against the virtual robot over TCP (a second host
+  during a job, a second job on a used wire, wrong or missing secret, unauthenticated
+  ESTOP! and JOB, a replayed proof, garbage floods, oversize lines, 10,000 JOB frames,
+  idle clients); checked on the robot itself (pinches applied, job started, state).
+
+Every CLI case runs in a worker process through ``plan-tip``'s ``main`` with its own
+deadline (a case over it is a *hang*; the worker is killed and restarted). Each case is
+classified: *clean error* (refused, one line on stderr, non-zero exit, nothing unsafe
+happened), *traceback*, *hang*, or *wrong-but-silent* (accepted, or something unsafe
+happened: a user file changed, a pinch applied, a job started). Prints the table and
+writes benchmarks/results/bench_robustness.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import copy
+import hashlib
+import io
+import json
+import multiprocessing as mp
+import shutil
+import socket
+import sys
+import tempfile
+import threading
+import time
+import traceback
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+KINDS = ("files", "plans", "cli", "outdir", "link")
+CASE_DEADLINE_S = 90.0
+SECRET = b"bench-robustness-secret-0123456789"
+
+
+# -- the worker: runs plan-tip's main on one argument list at a time ----------------------
+
+def _worker(conn) -> None:
+    from tipplan_cli.main import main
+
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            return
+        args, cwd = msg
+        out, err = io.StringIO(), io.StringIO()
+        rc: int | None
+        tb = ""
+        try:
+            with contextlib.chdir(cwd), contextlib.redirect_stdout(out), \
+                    contextlib.redirect_stderr(err):
+                rc = main(args)
+        except SystemExit as exc:  # argparse
+            rc = exc.code if isinstance(exc.code, int) else 2
+        except BaseException:  # noqa: BLE001 - the benchmark counts what escapes main
+            rc, tb = None, traceback.format_exc()
+        conn.send((rc, err.getvalue()[-4000:], tb[-4000:]))
+
+
+class Runner:
+    """A worker process with a deadline per case (killed and restarted on a hang)."""
+
+    def __init__(self) -> None:
+        self._start()
+
+    def _start(self) -> None:
+        ctx = mp.get_context("spawn")
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker, args=(child,), daemon=True)
+        self.proc.start()
+
+    def run(self, args: list[str], cwd: Path, deadline_s: float = CASE_DEADLINE_S
+            ) -> tuple[str, int | None, str, float]:
+        t0 = time.perf_counter()
+        self.conn.send((args, str(cwd)))
+        if not self.conn.poll(deadline_s):
+            self.proc.kill()
+            self.proc.join()
+            self._start()
+            return "hang", None, "", time.perf_counter() - t0
+        rc, err, tb = self.conn.recv()
+        dt = time.perf_counter() - t0
+        if tb or "Traceback" in err:
+            return "traceback", rc, tb or err, dt
+        return "ran", rc, err, dt
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError, BrokenPipeError):
+            self.conn.send(None)
+        self.proc.join(5)
+        if self.proc.is_alive():
+            self.proc.kill()
+
+
+def _sha(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def classify_cli(status: str, rc: int | None, err: str, must_survive: dict[Path, str | None]
+                 ) -> str:
+    if status in ("hang", "traceback"):
+        return status
+    changed = [p for p, h in must_survive.items() if _sha(p) != h]
+    if rc == 0 or changed:
+        return "wrong-but-silent"
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    one_line = len([ln for ln in lines if "error" in ln]) == 1
+    return "clean error" if one_line else "wrong-but-silent"
+
+
+# -- corpus ---------------------------------------------------------------------------
+
+def reseal(doc: dict) -> dict:
+    """The README's checksum recipe."""
+    body = {k: v for k, v in doc.items() if k != "sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return {**body, "sha256": hashlib.sha256(text.encode()).hexdigest()}
+
+
+def _good_plan(work: Path) -> dict:
+    import plancore
+    from plancore.plandoc import seal
+    from robot import load_profile
+
+    prof = load_profile()
+    cmds = plancore.paper_shape("C")
+    cal = prof.calibration()
+    return seal({"wire": plancore.Wire().to_dict(), "calibration": cal.to_dict(),
+                 "limits": prof.hardware_limits().to_dict(), "commands": cmds.to_dict(),
+                 "profile": {"name": prof.name, "sha256": prof.sha256}})
+
+
+def _deep(levels: int) -> str:
+    return "[" * levels + "]" * levels
+
+
+def plan_mutations(good: dict, rng: np.random.Generator, count: int) -> list[tuple[str, object]]:
+    """Seeded edits of a sealed plan; each returns the file text."""
+    def edit(name, fn):
+        d = copy.deepcopy(good)
+        fn(d)
+        return name, json.dumps(reseal(d))
+
+    def seg(n):
+        def f(d):
+            d["commands"].update(rolls_rad=[0.0] * n, rolls_deg=[0.0] * n, counts=[1] * n,
+                                 feeds_mm=[2.0] * n)
+        return f
+
+    fixed = [
+        edit("1000 segments on a 10-segment wire", seg(1000)),
+        edit("1 segment on a 10-segment wire", seg(1)),
+        edit("3 segments on a 10-segment wire", seg(3)),
+        edit("feeds add up to 50 mm", lambda d: d["commands"].update(feeds_mm=[5.0] * 10)),
+        edit("roll 1e20 rad", lambda d: d["commands"]["rolls_rad"].__setitem__(0, 1e20)),
+        edit("count as text", lambda d: d["commands"]["counts"].__setitem__(0, "3")),
+        edit("feed as text", lambda d: d["commands"]["feeds_mm"].__setitem__(0, "2.0")),
+        edit("theta as text", lambda d: d["calibration"].update(theta_per_pinch_rad="0.12")),
+        edit("counts as a string", lambda d: d["commands"].update(counts="1111111111")),
+        edit("count true", lambda d: d["commands"]["counts"].__setitem__(0, True)),
+        edit("negative count", lambda d: d["commands"]["counts"].__setitem__(0, -1)),
+        edit("count 99", lambda d: d["commands"]["counts"].__setitem__(0, 99)),
+        edit("feed 0", lambda d: d["commands"]["feeds_mm"].__setitem__(0, 0.0)),
+        edit("commands missing", lambda d: d.pop("commands")),
+        edit("commands a list", lambda d: d.update(commands=[1, 2, 3])),
+        edit("wire null", lambda d: d.update(wire=None)),
+        edit("version 2", lambda d: d.update(version=2)),
+        edit("penetrating fit check", lambda d: d.update(anatomy={"fit_check": {
+            "penetrates_wall": True, "min_clearance_mm": -0.6, "worst_point": 4}})),
+        edit("other profile", lambda d: d.update(profile={"name": "x", "sha256": "0" * 64})),
+        edit("theta off by 1 deg", lambda d: d["calibration"].update(
+            theta_per_pinch_rad=d["calibration"]["theta_per_pinch_rad"] + 0.0175)),
+        ("deep nesting 3000", '{"format": "tipplan.plan", "x": ' + _deep(3000) + "}"),
+        ("deep nesting 100000", _deep(100_000)),
+        ("not JSON", "{plan"),
+        ("empty file", ""),
+        ("NaN in JSON", json.dumps(good).replace("0.0", "NaN", 1)),
+        ("bad checksum", json.dumps({**good, "sha256": "0" * 64})),
+    ]
+    out = list(fixed)
+    keys = [("commands", "rolls_rad"), ("commands", "counts"), ("commands", "feeds_mm"),
+            ("limits", "max_pinches"), ("limits", "feed_max_mm"), ("wire", "n_segments"),
+            ("wire", "tip_length_mm"), ("calibration", "theta_per_pinch_rad")]
+    bad_values = ["7", None, [], {}, -1e308, 1e308, "NaN", True, [[1]], "", 1e-320]
+    while len(out) < count:
+        sec, key = keys[int(rng.integers(len(keys)))]
+        value = bad_values[int(rng.integers(len(bad_values)))]
+
+        def f(d, sec=sec, key=key, value=value):
+            node = d[sec]
+            if isinstance(node[key], list):
+                node[key][int(rng.integers(len(node[key])))] = value
+            else:
+                node[key] = value
+        name, text = edit(f"random {sec}.{key} = {value!r}"[:60], f)
+        if json.loads(text)[sec] != good[sec]:
+            out.append((name, text))
+    return out
+
+
+def _stl_bytes(rng: np.random.Generator) -> list[tuple[str, bytes]]:
+    from anatomy.phantom import bundled_mesh_path
+
+    real = bundled_mesh_path().read_bytes()
+    return [("random bytes .stl", rng.bytes(3000)),
+            ("truncated phantom .stl", real[: len(real) // 3]),
+            ("empty .stl", b""),
+            ("ASCII 'solid' then garbage", b"solid x\n" + rng.bytes(500)),
+            ("one NaN triangle", b"solid t\nfacet normal 0 0 1\nouter loop\nvertex nan 0 0\n"
+             b"vertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n")]
+
+
+def build_cli_cases(work: Path, rng: np.random.Generator, n_plan: int
+                    ) -> list[dict]:
+    """Every case: kind, name, args, must_survive (path -> sha)."""
+    cases: list[dict] = []
+
+    def add(kind, name, args, survive=()):
+        cases.append({"kind": kind, "name": name, "args": [str(a) for a in args],
+                      "survive": {Path(p): _sha(Path(p)) for p in survive}})
+
+    files = work / "files"
+    files.mkdir()
+    for name, data in _stl_bytes(rng):
+        f = files / (name.replace(" ", "_").replace("'", "") + ".stl")
+        f.write_bytes(data)
+        add("files", name, ["--vessel", f, "--out", work / "o_files", "--no-report"])
+    obj = files / "nan.obj"
+    obj.write_text("v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    add("files", "NaN vertex .obj", ["--vessel", obj, "--out", work / "o_files"])
+    ply = files / "junk.ply"
+    ply.write_bytes(b"ply\nformat ascii 1.0\n" + rng.bytes(200))
+    add("files", "junk .ply", ["--vessel", ply, "--out", work / "o_files"])
+    add("files", "a folder as --vessel", ["--vessel", files, "--out", work / "o_files"])
+    add("files", "missing mesh", ["--vessel", files / "none.stl", "--out", work / "o_files"])
+    targets = {"text target": "a,b,c\nx,y,z\n", "NaN target": "0,0,0\n0,0,nan\n0,0,4\n",
+               "one point": "0,0,0\n", "metres target": "0,0,0\n0,0,0.01\n0,0.001,0.02\n",
+               "two columns": "0,0\n1,1\n", "binary target": "\x00\x01\x02",
+               "huge target": "0,0,0\n0,0,1e308\n0,1e308,1e308\n"}
+    for name, text in targets.items():
+        f = files / (name.replace(" ", "_") + ".csv")
+        f.write_text(text)
+        add("files", name, ["--target", f, "--out", work / "o_files"])
+    deep = files / "deep.mrk.json"
+    deep.write_text('{"markups": ' + _deep(5000) + "}")
+    from anatomy.phantom import bundled_mesh_path
+    add("files", "landmarks nested 5000 deep",
+        ["--vessel", bundled_mesh_path(), "--landmarks", deep, "--out", work / "o_files"])
+    wrong = files / "wrong.landmarks.json"
+    wrong.write_text('{"ica": "here", "pcom": [1, 2]}')
+    add("files", "landmarks of the wrong types",
+        ["--vessel", bundled_mesh_path(), "--landmarks", wrong, "--out", work / "o_files"])
+
+    plans = work / "plans"
+    plans.mkdir()
+    good = _good_plan(work)
+    for i, (name, text) in enumerate(plan_mutations(good, rng, n_plan)):
+        f = plans / f"p{i}.json"
+        f.write_text(text)
+        add("plans", f"send: {name}", ["send", f, "--dry-run"])
+        if i % 3 == 0:
+            add("plans", f"export: {name}", ["export", f, "--format", "firmware"])
+
+    for name, args in [
+        ("calibrate --chord 1e-300", ["calibrate", "--chord", "1e-300"]),
+        ("calibrate --segment-length 1e300", ["calibrate", "--chord", "18.7",
+                                              "--segment-length", "1e300"]),
+        ("calibrate --chord nan", ["calibrate", "--chord", "nan"]),
+        ("calibrate --segments 1", ["calibrate", "--chord", "1.9", "--segments", "1"]),
+        ("calibrate --trials one", ["calibrate", "--trials", "18.7"]),
+        ("--seed -1", ["--target", files / "text_target.csv", "--seed", "-1"]),
+        ("--tip-length nan", ["--tip-length", "nan", "--out", work / "o_cli"]),
+        ("--tip-length -5", ["--tip-length", "-5", "--out", work / "o_cli"]),
+        ("--segment-length 0", ["--segment-length", "0", "--out", work / "o_cli"]),
+        ("--theta-deg 200", ["--theta-deg", "200", "--out", work / "o_cli"]),
+        ("--max-pinches 0", ["--max-pinches", "0", "--out", work / "o_cli"]),
+        ("--roll-step-deg -1", ["--roll-step-deg", "-1", "--out", work / "o_cli"]),
+        ("--path ''", ["--path", "", "--out", work / "o_cli"]),
+        ("--path no_such", ["--path", "nowhere_else", "--out", work / "o_cli"]),
+        ("--window-end nan", ["--window-end", "nan", "--out", work / "o_cli"]),
+        ("send without --port", ["send", plans / "p0.json"]),
+        ("send --estop without --port", ["send", "--estop"]),
+        ("firmware-sim --listen 0.0.0.0 without secret",
+         ["firmware-sim", "--listen", "0.0.0.0:0"]),
+        ("firmware-sim --listen bad", ["firmware-sim", "--listen", "nohost"]),
+        ("firmware-sim --noise pinch=-1", ["firmware-sim", "--listen", "127.0.0.1:0",
+                                           "--noise", "pinch=-1"]),
+        ("send socket:// to another machine without secret",
+         ["send", _plan_ok(work, good), "--port", "socket://192.0.2.1:5555", "--yes"]),
+    ]:
+        add("cli", name, args)
+
+    od = work / "outdir"
+    od.mkdir()
+    afile = od / "afile"
+    afile.write_text("keep me")
+    tip = od / "tip.csv"
+    tip.write_text("0,0,0\n0,0,2\n0,0.1,4\n0,0.3,6\n0,0.6,8\n0,1.0,10\n")
+    d = od / "D"
+    d.mkdir()
+    own = d / "target.csv"
+    own.write_text("x,y,z\n" + "\n".join(f"0,{0.001 * k * k:.6f},{0.002 * k:.6f}"
+                                         for k in range(10_000)) + "\n")
+    user = od / "U"
+    user.mkdir()
+    (user / "plan.json").write_text('{"mine": true}')
+    (user / "centerlines.csv").write_text("my centerlines\n")
+    ok_plan = _plan_ok(work, good)
+    for name, args, survive in [
+        ("--out is a file", ["--target", tip, "--out", afile], [afile]),
+        ("--out /", ["--target", tip, "--out", "/"], []),
+        ("--out under a file", ["--target", tip, "--out", afile / "sub"], [afile]),
+        ("--target D/target.csv --out D", ["--target", own, "--out", d], [own]),
+        ("user's plan.json at an output name", ["--target", tip, "--out", user],
+         [user / "plan.json", user / "centerlines.csv"]),
+        ("export --out onto the plan", ["export", ok_plan, "--format", "csv", "--out",
+                                        ok_plan], [ok_plan]),
+        ("export --out a folder", ["export", ok_plan, "--format", "csv", "--out", od], []),
+        ("export --out /", ["export", ok_plan, "--format", "csv", "--out", "/"], []),
+        ("export --out under a file", ["export", ok_plan, "--format", "lra", "--out",
+                                       afile / "x.csv"], [afile]),
+    ]:
+        add("outdir", name, args, survive)
+    return cases
+
+
+def _plan_ok(work: Path, good: dict) -> Path:
+    p = work / "ok" / "plan.json"
+    if not p.exists():
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(good))
+    return p
+
+
+# -- link abuse on 127.0.0.1 ------------------------------------------------------------
+
+class _Robot:
+    """A virtual robot served on loopback TCP in this process."""
+
+    def __init__(self, secret: bytes | None = None, idle_s: float = 5.0) -> None:
+        from robot import (
+            FirmwareSettings,
+            VirtualBenchHardware,
+            VirtualFirmware,
+            load_profile,
+            serve_tcp,
+        )
+
+        self.profile = load_profile()
+        self.hw = VirtualBenchHardware(self.profile)
+        self.fw = VirtualFirmware(self.hw, secret=secret,
+                                  settings=FirmwareSettings(session_idle_s=idle_s))
+        self.stop, ready, self.crash = threading.Event(), [], []
+
+        def serve() -> None:
+            try:
+                serve_tcp(self.fw, "127.0.0.1", 0, stop=self.stop, on_ready=ready.append)
+            except BaseException:  # noqa: BLE001 - a crashed server is a traceback case
+                self.crash.append(traceback.format_exc())
+
+        self.thread = threading.Thread(target=serve, daemon=True)
+        self.thread.start()
+        while not ready and not self.crash:
+            time.sleep(0.01)
+        self.url = ready[0] if ready else ""
+        host, port = self.url.removeprefix("socket://").rsplit(":", 1)
+        self.addr = (host, int(port))
+
+    def raw(self) -> socket.socket:
+        s = socket.create_connection(self.addr, timeout=5)
+        return s
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(5)
+
+
+def _exchange(s: socket.socket, frames: list[bytes], wait_s: float = 0.3) -> list:
+    from robot import decode_reply
+
+    for f in frames:
+        s.sendall(f)
+    time.sleep(wait_s)
+    s.settimeout(0.3)
+    data = b""
+    with contextlib.suppress(TimeoutError, OSError):
+        while True:
+            chunk = s.recv(65536)
+            if not chunk:
+                break
+            data += chunk
+    return [r for r in (decode_reply(ln) for ln in data.split(b"\n") if ln) if r is not None]
+
+
+def _program():
+    import plancore
+    from plancore.plandoc import seal
+    from robot import check_plan, compile_plan, load_profile
+
+    prof = load_profile()
+    cmds = plancore.paper_shape("S")
+    doc = seal({"wire": plancore.Wire().to_dict(), "calibration": prof.calibration().to_dict(),
+                "limits": prof.hardware_limits().to_dict(), "commands": cmds.to_dict()})
+    return compile_plan(check_plan(doc, prof), prof)
+
+
+def link_cases(work: Path) -> list[tuple[str, object]]:
+    """Each case returns (refused_cleanly: bool, unsafe_happened: bool)."""
+    from robot import (
+        FirmwareError,
+        RobotBusyError,
+        RobotError,
+        encode_frame,
+        open_port,
+        send_program,
+    )
+    from robot._auth import proof
+
+    prog = _program()
+    n_pinch = len(prog.pinch_ids)
+
+    def send(robot, journal, **kw):
+        return send_program(prog, lambda: open_port(robot.url), work / journal,
+                            port_name=robot.url, **kw)
+
+    def second_host():
+        r = _Robot()
+        try:
+            a = r.raw()
+            _exchange(a, [b"\n", encode_frame(0, "HELLO aaaa0001")])
+            try:
+                send(r, "j_second")
+                return False, True
+            except RobotBusyError:
+                return True, bool(r.hw.pinches)
+            finally:
+                a.close()
+        finally:
+            r.close()
+
+    def used_wire():
+        r = _Robot()
+        try:
+            send(r, "j_used_a")
+            n = len(r.hw.pinches)
+            try:
+                send(r, "j_used_b")  # another folder: no journal
+                return False, True
+            except FirmwareError:
+                return True, len(r.hw.pinches) != n
+        finally:
+            r.close()
+
+    def raw_second_job():
+        r = _Robot()
+        try:
+            s = r.raw()
+            rep = _exchange(s, [b"\n", encode_frame(0, "HELLO aaaa0002"),
+                                encode_frame(1, "JOB j1 abc 5"), encode_frame(2, "JOB j2 abc 5")])
+            s.close()
+            codes = [x.words[0] for x in rep if x.kind == "er"]
+            return codes == ["newwire"], r.fw.job != "j1"
+        finally:
+            r.close()
+
+    def wrong_secret():
+        r = _Robot(secret=SECRET)
+        try:
+            try:
+                send(r, "j_wrong", secret=b"not the secret, but long enough!!")
+                return False, True
+            except RobotError as exc:
+                return "proof is wrong" in str(exc), bool(r.hw.pinches)
+        finally:
+            r.close()
+
+    def no_secret():
+        r = _Robot(secret=SECRET)
+        try:
+            try:
+                send(r, "j_nosecret")
+                return False, True
+            except RobotError as exc:
+                return "requires the shared secret" in str(exc), bool(r.hw.pinches)
+        finally:
+            r.close()
+
+    def unauth_commands():
+        r = _Robot(secret=SECRET)
+        try:
+            s = r.raw()
+            rep = _exchange(s, [b"\n", encode_frame(0, "JOB j1 abc 5"), b"ESTOP!\n",
+                                encode_frame(1, "STEP 0 1.0.0 X=0")])
+            s.close()
+            return all(x.kind == "er" for x in rep) and rep != [], \
+                r.fw.state == "halted" or r.fw.job is not None
+        finally:
+            r.close()
+
+    def replayed_proof():
+        r = _Robot(secret=SECRET)
+        try:
+            a = r.raw()
+            (ch,) = [x for x in _exchange(a, [b"\n", encode_frame(0, "HELLO aaaa0003 " + "1" * 32)])
+                     if x.kind == "ok"]
+            good = proof(SECRET, "host", ch.fields["nonce"], "1" * 32, "aaaa0003")
+            b = r.raw()
+            _exchange(b, [b"\n", encode_frame(0, "HELLO aaaa0003 " + "1" * 32)])
+            rep = _exchange(b, [encode_frame(1, f"AUTH {good}")])
+            a.close()
+            b.close()
+            return any(x.kind == "er" and x.words[0] == "auth" for x in rep), \
+                r.fw.session is not None
+        finally:
+            r.close()
+
+    def garbage_then_send():
+        r = _Robot()
+        try:
+            s = r.raw()
+            rng = np.random.default_rng(5)
+            with contextlib.suppress(OSError):
+                s.sendall(rng.bytes(200_000))
+                s.sendall(b"N0 " + b"A" * 5000 + b"\n")
+            s.close()
+            rep = send(r, "j_garbage")
+            return rep.completed and len(r.hw.pinches) == n_pinch, len(r.hw.pinches) != n_pinch
+        finally:
+            r.close()
+
+    def many_jobs():
+        r = _Robot()
+        try:
+            s = r.raw()
+            s.settimeout(5)
+            buf = bytearray()
+
+            def ask(seq: int, body: str) -> None:  # one frame, wait for its reply line
+                nonlocal buf
+                s.sendall(encode_frame(seq, body))
+                while b"\n" not in buf:
+                    buf += s.recv(65536)
+                buf = buf[buf.index(b"\n") + 1:]
+
+            s.sendall(b"\n")
+            ask(0, "HELLO aaaa0004")
+            seq = 1
+            for i in range(10_000):  # a new wire and a new job, 10,000 times
+                ask(seq, "NEWWIRE")
+                ask(seq + 1, f"JOB j{i} abc 5")
+                seq += 2
+            s.close()
+            bounded = (len(r.hw.wires) <= r.hw.max_wire_records
+                       and len(r.fw._cache) <= r.fw.cfg.reply_cache)
+            return bounded and r.fw.job == "j9999", not bounded
+        finally:
+            r.close()
+
+    def idle_clients():
+        r = _Robot(idle_s=0.5)
+        try:
+            silent = r.raw()
+            hello = r.raw()
+            hello.sendall(b"\n" + encode_frame(0, "HELLO aaaa0005"))
+            time.sleep(0.8)
+            rep = send(r, "j_idle")
+            silent.close()
+            hello.close()
+            return rep.completed, False
+        finally:
+            r.close()
+
+    def nonloopback_listen():
+        from robot import VirtualBenchHardware, VirtualFirmware, load_profile, serve_tcp
+        from robot._auth import AuthError
+
+        fw = VirtualFirmware(VirtualBenchHardware(load_profile()))
+        try:
+            serve_tcp(fw, "0.0.0.0", 0, stop=threading.Event())
+            return False, True
+        except AuthError:
+            return True, False
+
+    return [("second host during a job", second_host),
+            ("a copy of a completed plan elsewhere", used_wire),
+            ("raw second JOB on a used wire", raw_second_job),
+            ("wrong shared secret", wrong_secret),
+            ("no secret for a robot that has one", no_secret),
+            ("unauthenticated JOB, ESTOP!, STEP", unauth_commands),
+            ("a proof replayed on a new connection", replayed_proof),
+            ("200 kB of garbage and an oversize line, then a send", garbage_then_send),
+            ("10,000 NEWWIRE + JOB pairs (bounded records)", many_jobs),
+            ("idle clients, then a send", idle_clients),
+            ("listen on 0.0.0.0 without a secret", nonloopback_listen)]
+
+
+def run_link_case(fn, deadline_s: float = CASE_DEADLINE_S) -> tuple[str, str]:
+    box: list = []
+
+    def target() -> None:
+        try:
+            box.append(("ok", fn()))
+        except BaseException:  # noqa: BLE001 - counted as a traceback
+            box.append(("tb", traceback.format_exc()))
+
+    t = threading.Thread(target=target, daemon=True)
+    t.start()
+    t.join(deadline_s)
+    if t.is_alive():
+        return "hang", ""
+    kind, value = box[0]
+    if kind == "tb":
+        return "traceback", value[-2000:]
+    refused, unsafe = value
+    if unsafe or not refused:
+        return "wrong-but-silent", ""
+    return "clean error", ""
+
+
+# -- main -------------------------------------------------------------------------------
+
+def run(seed: int, n_plan: int) -> dict:
+    rng = np.random.default_rng(seed)
+    rows: dict[str, Counter] = {k: Counter() for k in KINDS}
+    details: list[dict] = []
+    worst_s = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        cases = build_cli_cases(work, rng, n_plan)
+        runner = Runner()
+        try:
+            for i, case in enumerate(cases):
+                status, rc, err, dt = runner.run(case["args"], work)
+                worst_s = max(worst_s, dt)
+                verdict = classify_cli(status, rc, err, case["survive"])
+                rows[case["kind"]]["cases"] += 1
+                rows[case["kind"]][verdict] += 1
+                details.append({"kind": case["kind"], "name": case["name"], "verdict": verdict,
+                                "exit": rc, "seconds": round(dt, 3),
+                                "message": err.strip().splitlines()[-1][:200] if err.strip()
+                                else ""})
+                print(f"  [{i + 1}/{len(cases)}] {case['kind']:<6} {verdict:<16} "
+                      f"{case['name'][:60]}", file=sys.stderr, flush=True)
+        finally:
+            runner.close()
+        for name, fn in link_cases(work):
+            t0 = time.perf_counter()
+            verdict, info = run_link_case(fn)
+            dt = time.perf_counter() - t0
+            worst_s = max(worst_s, dt)
+            rows["link"]["cases"] += 1
+            rows["link"][verdict] += 1
+            details.append({"kind": "link", "name": name, "verdict": verdict,
+                            "seconds": round(dt, 3), "message": info[-200:]})
+            print(f"  link   {verdict:<16} {name}", file=sys.stderr, flush=True)
+        shutil.rmtree(work, ignore_errors=True)
+    cols = ("cases", "clean error", "traceback", "hang", "wrong-but-silent")
+    table = {k: {c: int(rows[k][c]) for c in cols} for k in KINDS}
+    table["total"] = {c: sum(table[k][c] for k in KINDS) for c in cols}
+    return {"command": "python benchmarks/bench_robustness.py " + " ".join(sys.argv[1:]),
+            "seed": seed, "deadline_per_case_s": CASE_DEADLINE_S,
+            "slowest_case_s": round(worst_s, 2), "table": table, "cases": details}
+
+
+def print_table(r: dict) -> None:
+    t = r["table"]
+    print(f"\n{'kind':<8} {'cases':>6} {'clean errors':>13} {'tracebacks':>11} {'hangs':>6} "
+          f"{'wrong-but-silent':>17}")
+    for k in (*KINDS, "total"):
+        row = t[k]
+        print(f"{k:<8} {row['cases']:>6} {row['clean error']:>13} {row['traceback']:>11} "
+              f"{row['hang']:>6} {row['wrong-but-silent']:>17}")
+    print(f"every case bounded by {r['deadline_per_case_s']:.0f} s; slowest "
+          f"{r['slowest_case_s']:.1f} s")
+    bad = [c for c in r["cases"] if c["verdict"] != "clean error"]
+    for c in bad:
+        print(f"  NOT CLEAN: {c['kind']} {c['name']}: {c['verdict']} {c['message']}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seed", type=int, default=9)
+    ap.add_argument("--quick", action="store_true", help="fewer random plan edits")
+    args = ap.parse_args()
+    r = run(args.seed, n_plan=30 if args.quick else 60)
+    print_table(r)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / "bench_robustness.json"
+    from plancore.fileio import write_atomic
+
+    write_atomic(out, json.dumps(r, indent=1) + "\n")
+    print(f"wrote {out}")
+    t = r["table"]["total"]
+    return 0 if t["traceback"] == t["hang"] == t["wrong-but-silent"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
