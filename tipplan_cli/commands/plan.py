@@ -22,7 +22,7 @@ from plancore import Calibration, InvalidValueError, Wire
 from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv, resolve_segments
 
 from .. import pipeline
-from ._common import load_robot_setup
+from ._common import load_robot_setup, seed_int
 
 NAME = "plan"
 HELP = "plan a tip: vessel mesh + named path (default: the phantom), or a point target"
@@ -112,7 +112,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     pl.add_argument("--effort", choices=EFFORT_MODES, default="default",
                     help="count search: default (fast), thorough (wider search, up to "
                          "about 2 s per plan), legacy (the first planner's rounding)")
-    pl.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    pl.add_argument("--seed", type=seed_int, default=0,
+                    help="seed of the random starts, an integer >= 0 (default 0)")
     pl.add_argument("--force", action="store_true",
                     help="compile (and send) a plan whose calibration or limits differ from "
                          "the profile's")
@@ -178,6 +179,10 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
                 name=str(profile.wire_setting("name")))
     options = {"segment_length_mm": layout.segment_length_mm, "exact": args.exact,
                "rng": np.random.default_rng(args.seed), "effort": args.effort}
+    if args.path is not None and not args.path.strip():
+        raise InvalidValueError("--path is empty; give a path name such as ica_pcom or "
+                                "port0_port3 ('plan-tip ports --vessel MESH' lists the ports), "
+                                "or leave --path out for the default ica_pcom")
     free_feeds = not args.uniform_feeds
     if args.target is not None:
         if args.path is not None or args.units is not None:
