@@ -1,0 +1,55 @@
+"""A seeded virtual population of Circle of Willis anatomies, from the parametric phantom.
+
+Each patient's lengths, angles, radii, siphon type and PComm variant are drawn from the
+distributions in :mod:`anatomy.population._distributions` (sources there and in
+``docs/cohort.md``); :func:`sample_patient` redraws until the anatomy is valid and returns
+its checked surface (one piece, open at its 13 ports, genus 1) and landmarks.
+"""
+
+from ._distributions import (
+    DERIVED_RANGES,
+    PCOM_FREQUENCIES,
+    SHARED_PARAMETERS,
+    SIDE_PARAMETERS,
+    SIPHON_FREQUENCIES,
+    Distribution,
+    distribution_table,
+)
+from ._layout import (
+    EXPECTED_PORTS,
+    InvalidAnatomyError,
+    phantom_parameters,
+    phantom_shared_parameters,
+    population_layout,
+)
+from ._patient import (
+    EXPECTED_GENUS,
+    PORT_LANDMARKS,
+    Patient,
+    PatientMesh,
+    draw_parameters,
+    sample_patient,
+    write_patient,
+)
+
+__all__ = [
+    "DERIVED_RANGES",
+    "EXPECTED_GENUS",
+    "EXPECTED_PORTS",
+    "PCOM_FREQUENCIES",
+    "PORT_LANDMARKS",
+    "SHARED_PARAMETERS",
+    "SIDE_PARAMETERS",
+    "SIPHON_FREQUENCIES",
+    "Distribution",
+    "InvalidAnatomyError",
+    "Patient",
+    "PatientMesh",
+    "distribution_table",
+    "draw_parameters",
+    "phantom_parameters",
+    "phantom_shared_parameters",
+    "population_layout",
+    "sample_patient",
+    "write_patient",
+]

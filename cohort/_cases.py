@@ -1,0 +1,278 @@
+"""The study's work items: one task per patient (its mesh) and one per patient x path.
+
+Everything here is a top-level function of picklable arguments, so that a Dask worker
+on another machine runs it from the installed ``tipplan`` package. A case never raises:
+whatever goes wrong becomes a ``status = "failed"`` row with the error.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+import traceback
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from plancore import Calibration, HardwareLimits, Wire
+from plancore.metrics import resample_at_arc_length, shape_errors
+from plancore.standard_tips import (
+    DENSE_SPACING_MM,
+    FAMILIES,
+    place_catalogue,
+    standard_catalogue,
+)
+
+POPULATION = "population"
+MESHES = "meshes"
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """What every case shares: the wire, the robot's calibration and limits, the seed."""
+
+    seed: int
+    calibration: Calibration
+    limits: HardwareLimits
+    wire: Wire
+    profile_name: str = ""
+    profile_sha256: str = ""
+    use_lumen: bool = True
+
+    def identity(self) -> dict[str, Any]:
+        """The fields that make two runs the same study (checked on resume)."""
+        return {"seed": self.seed, "theta_per_pinch_rad": self.calibration.theta_per_pinch_rad,
+                "max_pinches": self.limits.max_pinches,
+                "roll_step_rad": self.limits.roll_step_rad, "wire": self.wire.to_dict(),
+                "profile_sha256": self.profile_sha256, "use_lumen": self.use_lumen}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One patient x path.
+
+    case_id : "PATIENT:PATH"; source : "population" or "meshes"
+    patient_index : population index (-1 for real meshes)
+    mesh, landmarks, units : the real mesh's files (None for population patients)
+    """
+
+    case_id: str
+    source: str
+    patient_id: str
+    patient_index: int
+    path: str
+    mesh: str | None = None
+    landmarks: str | None = None
+    units: str = "mm"
+
+    @property
+    def path_type(self) -> str:
+        """The path's distal end without the side suffix: ``ica-r_pcom-r`` -> ``pcom``."""
+        return self.path.split("_")[-1].removesuffix("-r")
+
+    @property
+    def side(self) -> str:
+        return "right" if self.path.split("_")[-1].endswith("-r") else "left"
+
+
+@dataclass
+class PatientBundle:
+    """A patient as shipped to its path tasks: parameters, surface, landmarks, centerlines.
+
+    row : parameter record (population) or mesh description
+    stl : the surface (population patients; empty for real meshes, read from their path)
+    markups : landmarks (.mrk.json text; empty for real meshes)
+    centerlines_csv : the patient's centerline network (line_id,x,y,z,radius), extracted
+        once here so that every path of the patient uses the same network
+    """
+
+    row: dict[str, Any]
+    stl: bytes
+    markups: str
+    centerlines_csv: str
+    checks: dict[str, Any] = field(default_factory=dict)
+
+
+def _extract_centerlines(mesh_path: Path, first_path: str, landmarks: str | None,
+                         units: str) -> str:
+    import anatomy  # noqa: PLC0415
+
+    target = anatomy.target_from_vessel(mesh_path, path=first_path, landmarks=landmarks,
+                                        units=units, progress=False)
+    out = mesh_path.with_name(mesh_path.stem + "_centerlines.csv")
+    anatomy.write_centerlines_csv(out, target.centerlines)
+    return out.read_text(encoding="utf-8")
+
+
+def build_population_patient(seed: int, index: int, first_path: str) -> PatientBundle:
+    """Draw and mesh population patient ``index`` (:func:`anatomy.population.sample_patient`)
+    and extract its centerlines (inlet at ``first_path``'s start)."""
+    from anatomy.population import sample_patient  # noqa: PLC0415 - worker side
+
+    t0 = time.perf_counter()
+    patient, mesh = sample_patient(seed, index)
+    stl, marks = mesh.stl_bytes(), mesh.markups_json()
+    t1 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
+        path = Path(tmp) / f"{patient.patient_id}.stl"
+        path.write_bytes(stl)
+        path.with_suffix(".mrk.json").write_text(marks, encoding="utf-8")
+        cl = _extract_centerlines(path, first_path, None, "mm")
+    checks = {**mesh.checks, "time_mesh_s": t1 - t0,
+              "time_centerlines_s": time.perf_counter() - t1}
+    return PatientBundle(patient.row(), stl, marks, cl, checks)
+
+
+def build_mesh_patient(case: Case) -> PatientBundle:
+    """A real mesh's centerlines (the mesh stays at its path, read by the path tasks)."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
+        link = Path(tmp) / Path(case.mesh).name
+        link.symlink_to(Path(case.mesh))
+        cl = _extract_centerlines(link, case.path, case.landmarks, case.units)
+    row = {"patient_id": case.patient_id, "mesh": case.mesh, "landmarks": case.landmarks,
+           "units": case.units}
+    return PatientBundle(row, b"", "", cl, {"time_centerlines_s": time.perf_counter() - t0})
+
+
+def case_rng(seed: int, case_id: str) -> np.random.Generator:
+    """The planner's generator for one case: fixed by the study seed and the case id."""
+    return np.random.default_rng([int(seed), zlib.crc32(case_id.encode())])
+
+
+def _side_columns(bundle: PatientBundle | None, case: Case) -> dict[str, Any]:
+    if bundle is None or case.source != POPULATION:
+        return {"siphon": "", "pcom_variant": "", "pcom_diameter_mm": math.nan}
+    row = bundle.row
+    pre = f"{case.side}_"
+    return {"siphon": row[pre + "siphon"], "pcom_variant": row[pre + "pcom_variant"],
+            "pcom_diameter_mm": row[pre + "pcom_diameter_mm"],
+            "ica_cavernous_diameter_mm": row[pre + "ica_cavernous_diameter_mm"],
+            "ica_bend_at_pcom_deg": row[pre + "ica_bend_at_pcom_deg"],
+            "patient_attempts": row["attempts"]}
+
+
+def _clearance_batch(target: Any, point_sets: list[np.ndarray], wire_diameter_mm: float
+                     ) -> list[np.ndarray]:
+    """Signed mesh clearances (mm) of several base-frame polylines in one query."""
+    from anatomy.target import clearances, to_patient  # noqa: PLC0415
+
+    sizes = [len(p) for p in point_sets]
+    pts = to_patient(target.transform, np.vstack(point_sets))
+    c = clearances(pts, wire_diameter_mm, target.centerlines, target.vessel).clearance_mm
+    return np.split(c, np.cumsum(sizes)[:-1])
+
+
+def _lumen_options(target: Any, settings: StudySettings) -> dict[str, Any]:
+    """The planner's lumen constraint for this target, where the planner has one."""
+    if not settings.use_lumen:
+        return {}
+    try:
+        from anatomy import lumen_for_target  # noqa: PLC0415 - lands with issue 10
+    except ImportError:
+        return {}
+    return {"lumen": lumen_for_target(target, settings.wire.diameter_mm)}
+
+
+def score_case(case: Case, settings: StudySettings, mesh_path: Path,
+               centerlines: Path | None) -> dict[str, Any]:
+    """Plan the case's tip, place every standard tip, and score them all the same way."""
+    import anatomy  # noqa: PLC0415
+    from plancore.planner import plan_tip  # noqa: PLC0415
+
+    wire = settings.wire
+    t0 = time.perf_counter()
+    anat = {"landmarks": case.landmarks, "units": case.units} if case.mesh else {}
+    target = anatomy.target_from_vessel(mesh_path, path=case.path,
+                                        tip_length_mm=wire.tip_length_mm, progress=False,
+                                        centerlines=centerlines, **anat)
+    t1 = time.perf_counter()
+    lumen = _lumen_options(target, settings)
+    plan = plan_tip(target.base_frame_points, calibration=settings.calibration,
+                    limits=settings.limits, wire=wire, rng=case_rng(settings.seed, case.case_id),
+                    provenance={"source": "cohort", "case": case.case_id}, **lumen)
+    t2 = time.perf_counter()
+    goal = target.base_frame_points
+    planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
+    s_dense = np.linspace(0.0, wire.shaped_length_mm,
+                          int(math.ceil(wire.shaped_length_mm / DENSE_SPACING_MM)) + 1)
+    planned_dense = resample_at_arc_length(planned, s_dense)
+    e_plan = shape_errors(planned, goal)
+    placed = place_catalogue(standard_catalogue(wire, settings.calibration, settings.limits),
+                             goal)
+    clear = _clearance_batch(target, [planned_dense] + [p.dense for p in placed],
+                             wire.diameter_mm)
+    t3 = time.perf_counter()
+    c_plan, c_std = float(clear[0].min()), [float(c.min()) for c in clear[1:]]
+    row: dict[str, Any] = {
+        "planned_rms_mm": e_plan.rms, "planned_max_mm": e_plan.max,
+        "planned_min_clearance_mm": c_plan, "planned_penetrates": c_plan < 0.0,
+        "planned_penetration_mm": max(0.0, -c_plan),
+        "planner_rms_mm": plan.errors.rms, "planner_lumen": bool(lumen),
+        "planned_counts": " ".join(str(c) for c in plan.counts),
+        "planned_rolls_deg": " ".join(f"{r:.3f}" for r in plan.rolls_deg),
+        "planned_torque_deg": plan.global_roll_deg,
+    }
+    best = placed[0]
+    safe = [i for i, c in enumerate(c_std) if c >= 0.0]
+    for label, i in (("std_best", 0), ("std_safe", safe[0] if safe else None)):
+        if i is None:
+            row.update({f"{label}_name": "", f"{label}_family": "", f"{label}_rms_mm": math.nan,
+                        f"{label}_min_clearance_mm": math.nan, f"{label}_torque_deg": math.nan,
+                        f"{label}_penetrates": False})
+            continue
+        p = placed[i]
+        row.update({f"{label}_name": p.tip.name, f"{label}_family": p.tip.family,
+                    f"{label}_rms_mm": p.rms_mm, f"{label}_min_clearance_mm": c_std[i],
+                    f"{label}_torque_deg": math.degrees(p.torque_rad),
+                    f"{label}_penetrates": c_std[i] < 0.0})
+    row["std_best_penetration_mm"] = max(0.0, -c_std[0])
+    for fam in FAMILIES:
+        i = next(k for k, p in enumerate(placed) if p.tip.family == fam)
+        row[f"std_{fam}_rms_mm"] = placed[i].rms_mm
+        row[f"std_{fam}_min_clearance_mm"] = c_std[i]
+    row["rms_gain_mm"] = best.rms_mm - e_plan.rms
+    row["clearance_gain_mm"] = c_plan - c_std[0]
+    row.update({"time_anatomy_s": t1 - t0, "time_plan_s": t2 - t1, "time_score_s": t3 - t2,
+                "window_start_mm": target.window.s_start, "window_end_mm": target.window.s_end})
+    return row
+
+
+def run_case(case: Case, settings: StudySettings, bundle: PatientBundle | None = None
+             ) -> dict[str, Any]:
+    """One study row for ``case`` (``status`` "ok" or "failed" with ``error``).
+
+    ``bundle``: the patient's surface (population) and centerlines; without one the
+    case extracts the centerlines itself.
+    """
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"case_id": case.case_id, "source": case.source,
+                           "patient_id": case.patient_id, "patient_index": case.patient_index,
+                           "path": case.path, "path_type": case.path_type, "side": case.side}
+    row.update(_side_columns(bundle, case))
+    try:
+        with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
+            if case.mesh is not None:
+                mesh_path = Path(case.mesh)
+            else:
+                mesh_path = Path(tmp) / f"{case.patient_id}.stl"
+                mesh_path.write_bytes(bundle.stl)
+                mesh_path.with_suffix(".mrk.json").write_text(bundle.markups, encoding="utf-8")
+            centerlines = None
+            if bundle is not None and bundle.centerlines_csv:
+                centerlines = Path(tmp) / "centerlines.csv"
+                centerlines.write_text(bundle.centerlines_csv, encoding="utf-8")
+            row.update(score_case(case, settings, mesh_path, centerlines))
+        row.update({"status": "ok", "error": ""})
+    except Exception as exc:  # noqa: BLE001 - a failed case is recorded, the study goes on
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno})" if tb else ""
+        row.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}{where}"})
+    import socket  # noqa: PLC0415
+
+    row.update({"time_total_s": time.perf_counter() - t0, "host": socket.gethostname()})
+    return row

@@ -1,0 +1,5 @@
+"""Placeholder replaced below."""
+
+
+def write_report(out, run=None):
+    return {}
