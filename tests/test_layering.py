@@ -14,11 +14,14 @@ CORE = {
                  "plancore.paper_validation", "plancore.execution"),
     "anatomy": ("anatomy",),
     "robot": ("robot",),
+    "cohort": ("cohort",),
 }
 FORBIDDEN = {
-    "plancore": {"anatomy", "robot", "tipplan_cli", "matplotlib"},
-    "anatomy": {"robot", "tipplan_cli", "matplotlib"},
-    "robot": {"anatomy", "tipplan_cli", "matplotlib"},
+    "plancore": {"anatomy", "robot", "tipplan_cli", "cohort", "matplotlib"},
+    "anatomy": {"robot", "tipplan_cli", "cohort", "matplotlib"},
+    "robot": {"anatomy", "tipplan_cli", "cohort", "matplotlib"},
+    # the study runner: only the CLI imports it; dask, pandas and figures load on use
+    "cohort": {"tipplan_cli", "matplotlib", "distributed", "pandas"},
 }
 
 

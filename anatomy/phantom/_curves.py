@@ -84,32 +84,34 @@ class FilletCurve:
         k = np.clip(np.searchsorted(self._cum, s, side="right") - 1, 0, len(self.pieces) - 1)
         return k, s - self._cum[k]
 
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        """Per-piece arrays (is_arc, start, a, n, radius) for vectorized evaluation."""
+        if not hasattr(self, "_arr"):
+            pcs = self.pieces
+            self._arr = (np.array([pc.kind == "arc" for pc in pcs]),
+                         np.array([pc.start for pc in pcs]), np.array([pc.a for pc in pcs]),
+                         np.array([pc.n for pc in pcs]),
+                         np.array([pc.radius if pc.kind == "arc" else 1.0 for pc in pcs]))
+        return self._arr
+
     def point(self, s: np.ndarray | float) -> np.ndarray:
         """Point(s) at arc length ``s`` (mm): (3,) or (m, 3)."""
         ss = np.atleast_1d(s)
         k, u = self._locate(ss)
-        out = np.empty((len(ss), 3))
-        for i, (kk, uu) in enumerate(zip(k, u, strict=True)):
-            pc = self.pieces[kk]
-            if pc.kind == "line":
-                out[i] = pc.start + uu * pc.a
-            else:
-                th = uu / pc.radius
-                out[i] = pc.start + pc.radius * (-pc.n * np.cos(th) + pc.a * np.sin(th))
+        arc, start, a, n, r = (x[k] for x in self._arrays())
+        th = (u / r)[:, None]
+        rr = r[:, None]
+        out = np.where(arc[:, None], start + rr * (-n * np.cos(th) + a * np.sin(th)),
+                       start + u[:, None] * a)
         return out[0] if np.ndim(s) == 0 else out
 
     def tangent(self, s: np.ndarray | float) -> np.ndarray:
         """Unit tangent(s) at arc length ``s``."""
         ss = np.atleast_1d(s)
         k, u = self._locate(ss)
-        out = np.empty((len(ss), 3))
-        for i, (kk, uu) in enumerate(zip(k, u, strict=True)):
-            pc = self.pieces[kk]
-            if pc.kind == "line":
-                out[i] = pc.a
-            else:
-                th = uu / pc.radius
-                out[i] = pc.n * np.sin(th) + pc.a * np.cos(th)
+        arc, _start, a, n, r = (x[k] for x in self._arrays())
+        th = (u / r)[:, None]
+        out = np.where(arc[:, None], n * np.sin(th) + a * np.cos(th), a)
         return out[0] if np.ndim(s) == 0 else out
 
     def curvature(self, s: np.ndarray | float) -> np.ndarray:
