@@ -42,13 +42,15 @@ class StudySettings:
     profile_name: str = ""
     profile_sha256: str = ""
     use_lumen: bool = True
+    lumen_margin_mm: float = 0.0
 
     def identity(self) -> dict[str, Any]:
         """The fields that make two runs the same study (checked on resume)."""
         return {"seed": self.seed, "theta_per_pinch_rad": self.calibration.theta_per_pinch_rad,
                 "max_pinches": self.limits.max_pinches,
                 "roll_step_rad": self.limits.roll_step_rad, "wire": self.wire.to_dict(),
-                "profile_sha256": self.profile_sha256, "use_lumen": self.use_lumen}
+                "profile_sha256": self.profile_sha256, "use_lumen": self.use_lumen,
+                "lumen_margin_mm": self.lumen_margin_mm}
 
 
 @dataclass(frozen=True)
@@ -158,24 +160,23 @@ def _side_columns(bundle: PatientBundle | None, case: Case) -> dict[str, Any]:
 
 def _clearance_batch(target: Any, point_sets: list[np.ndarray], wire_diameter_mm: float
                      ) -> list[np.ndarray]:
-    """Signed mesh clearances (mm) of several base-frame polylines in one query."""
-    from anatomy.target import clearances, to_patient  # noqa: PLC0415
+    """Clearances (mm) of several base-frame polylines in one query: signed distance to
+    the mesh wall (> 0 inside, by winding number) minus the wire radius."""
+    from anatomy import WallDistance  # noqa: PLC0415
 
     sizes = [len(p) for p in point_sets]
-    pts = to_patient(target.transform, np.vstack(point_sets))
-    c = clearances(pts, wire_diameter_mm, target.centerlines, target.vessel).clearance_mm
-    return np.split(c, np.cumsum(sizes)[:-1])
+    d = WallDistance(target.vessel, target.transform)(np.vstack(point_sets))
+    return np.split(d - 0.5 * wire_diameter_mm, np.cumsum(sizes)[:-1])
 
 
 def _lumen_options(target: Any, settings: StudySettings) -> dict[str, Any]:
-    """The planner's lumen constraint for this target, where the planner has one."""
+    """The planner's lumen constraint for this target (anatomy.lumen_for_target)."""
     if not settings.use_lumen:
         return {}
-    try:
-        from anatomy import lumen_for_target  # noqa: PLC0415 - lands with issue 10
-    except ImportError:
-        return {}
-    return {"lumen": lumen_for_target(target, settings.wire.diameter_mm)}
+    from anatomy import lumen_for_target  # noqa: PLC0415
+
+    return {"lumen": lumen_for_target(target, settings.wire.diameter_mm,
+                                      settings.lumen_margin_mm)}
 
 
 def score_case(case: Case, settings: StudySettings, mesh_path: Path,
@@ -213,6 +214,7 @@ def score_case(case: Case, settings: StudySettings, mesh_path: Path,
         "planned_min_clearance_mm": c_plan, "planned_penetrates": c_plan < 0.0,
         "planned_penetration_mm": max(0.0, -c_plan),
         "planner_rms_mm": plan.errors.rms, "planner_lumen": bool(lumen),
+        "planner_lumen_feasible": plan.feasible,
         "planned_counts": " ".join(str(c) for c in plan.counts),
         "planned_rolls_deg": " ".join(f"{r:.3f}" for r in plan.rolls_deg),
         "planned_torque_deg": plan.global_roll_deg,

@@ -187,7 +187,12 @@ def write_report(out: str | Path, run: Any = None) -> dict[str, Path]:
               f"theta* {math.degrees(manifest['theta_per_pinch_rad']):.3f} deg/pinch, "
               f"M = {manifest['max_pinches']}.", ""]
     lumen = bool(len(ok)) and bool(ok["planner_lumen"].all())
-    used = "used" if lumen else "not used (not in this planner, or --no-lumen)"
+    used = "not used (--no-lumen)"
+    if lumen:
+        infeasible = int((~ok["planner_lumen_feasible"].astype(bool)).sum())
+        used = (f"used (clearance >= {manifest.get('lumen_margin_mm', 0):g} mm beyond the wire "
+                f"radius along the whole wire); the planner found no plan keeping it in "
+                f"{infeasible} of {len(ok)} cases (it then returns its least-violating plan)")
     lines += [f"Planner lumen constraint: {used}.", ""]
     if run_info:
         lines += [f"Last invocation: {run_info['cases_run']} cases computed in "

@@ -49,7 +49,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     run.add_argument("--retry-failed", action="store_true",
                      help="run the failed cases of an earlier invocation again")
     run.add_argument("--no-lumen", action="store_true",
-                     help="plan without the planner's lumen constraint (where it exists)")
+                     help="plan without the planner's lumen constraint")
+    run.add_argument("--lumen-margin", type=float, default=0.0, metavar="MM",
+                     help="clearance the planned wire keeps from the wall beyond its radius, "
+                          "mm (default 0)")
     run.add_argument("--profile", type=Path, metavar="TOML",
                      help="robot profile: calibration and limits (default: the shipped one)")
     run.add_argument("--tip-length", type=float, default=20.0, metavar="MM",
@@ -85,10 +88,12 @@ def run(args: argparse.Namespace) -> int:
                                                          "ucx://", "ws://", "wss://")):
         raise InvalidValueError(f"--scheduler {args.scheduler!r} is not an address; give "
                                 "tcp://HOST:PORT")
+    if not (args.lumen_margin >= 0.0 and args.lumen_margin < 5.0):
+        raise InvalidValueError(f"--lumen-margin {args.lumen_margin} is invalid; give 0 to 5 mm")
     profile, calibration, limits = load_robot_setup(args.profile)
     settings = cohort.StudySettings(args.seed, calibration, limits,
                                     Wire(tip_length_mm=args.tip_length), profile.name,
-                                    profile.sha256, not args.no_lumen)
+                                    profile.sha256, not args.no_lumen, args.lumen_margin)
     paths = _paths(args.paths)
     if args.meshes is not None:
         cases = cohort.mesh_cases(args.meshes, paths, args.units)
