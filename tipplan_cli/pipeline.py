@@ -20,14 +20,17 @@ import numpy as np
 
 from plancore import Calibration, HardwareLimits, Wire
 from plancore.fileio import write_atomic
-from plancore.planner import PlanResult, plan_tip
+from plancore.planner import PlanResult, choose_segments, plan_tip
+
+from .outfolder import OutputFolder
 
 # export format -> file name of the compiled sequence
 SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequence.ybc.csv",
                   "firmware": "sequence.firmware.txt", "json": "sequence.json"}
 
 
-# every file a run may write (stale ones from an earlier run in the same folder are removed)
+# every file a run may write, checked before the work (OutputFolder.check); stale ones
+# of an earlier run are removed if the folder's manifest says the tool wrote them
 OUTPUT_FILES = ("plan.json", *SEQUENCE_FILES.values(), "target.csv", "centerlines.csv",
                 "centerlines.vtp", "report_vessel_path.png", "report_target_vs_plan.png",
                 "report_segment_errors.png", "report.html", "slicer/target_window.mrk.json",
@@ -86,8 +89,9 @@ def _compile(document: dict[str, Any], profile: Any, what_if: bool
 
 
 def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
-            force: bool) -> PipelineResult:
-    extras: dict[str, Any] = {"profile": {"name": profile.name, "sha256": profile.sha256}}
+            force: bool, more: dict[str, Any] | None = None) -> PipelineResult:
+    extras: dict[str, Any] = {"profile": {"name": profile.name, "sha256": profile.sha256},
+                              **(more or {})}
     planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
     patient = None
     if target is not None:
@@ -96,9 +100,31 @@ def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
                              "planned_tip_patient_mm": np.round(patient, 6).tolist()}
     plan = plan.with_extras(**extras)
     doc = plan.to_document()
+    # a plan that leaves the vessel is written and compiled, but marked: send refuses it
     program, warnings = _compile(doc, profile, force)
+    if not plan.feasible:
+        warnings.insert(0, infeasible_message(plan, target))
     warnings += _diagnose(plan)
     return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)
+
+
+def infeasible_message(plan: PlanResult, target: Any = None) -> str:
+    """One line: no plan stays inside, the smallest violation, what would make it fit."""
+    lum = plan.lumen or {}
+    narrow = lum.get("narrowest", {})
+    m = plan.limits.max_pinches
+    tip = plan.wire.tip_length_mm
+    fixes = [f"more pinches (profile max_pinches > {m})",
+             f"more segments (--segments {plan.n + 2})",
+             f"a shorter tip (--tip-length {max(1.0, tip - 4):g})"]
+    if target is not None:
+        fixes.append(f"a window ending earlier (--window-end {target.window.s_end - 2:.1f})")
+    return (f"no plan within the profile's limits keeps the tip inside the vessel: the best "
+            f"comes {lum.get('min_clearance_mm', float('nan')):.3f} mm from the wall "
+            f"(required {lum.get('required_clearance_mm', float('nan')):.3f} mm, violation "
+            f"{lum.get('violation_mm', float('nan')):.3f} mm at {narrow.get('s_mm', 0):.1f} mm "
+            f"along the tip, segment {narrow.get('segment', '?')}); try "
+            + ", ".join(fixes) + "; 'plan-tip send' refuses it without --force")
 
 
 def _diagnose(plan: PlanResult) -> list[str]:
@@ -111,6 +137,13 @@ def _diagnose(plan: PlanResult) -> list[str]:
                      f"{plan.errors.max:.2f} mm: the target bends more than {m} x "
                      f"{plan.calibration.theta_per_pinch_deg:.2f} deg per segment allows "
                      "(raise the profile's max_pinches or shorten --tip-length)")
+    free = plan.extras.get("unconstrained")
+    if free is not None and plan.feasible and plan.errors.rms > 2 * free["rms_mm"] + 0.1:
+        notes.append(f"keeping the tip inside the vessel costs fit: RMS {plan.errors.rms:.2f} mm "
+                     f"against {free['rms_mm']:.2f} mm without the lumen (which comes "
+                     f"{free['min_clearance_mm']:.2f} mm from the wall); more pinches (profile "
+                     f"max_pinches > {m}) or more segments (--segments {plan.n + 2}) would "
+                     "follow the vessel better")
     pts = np.asarray(plan.target_points_mm)
     first = pts[1] - pts[0]
     cos_z = float(first[2] / max(np.linalg.norm(first), 1e-12))
@@ -144,8 +177,19 @@ def plan_from_points(points_mm: np.ndarray, *, profile: Any, calibration: Calibr
 def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                      calibration: Calibration, limits: HardwareLimits, wire: Wire,
                      force: bool = False, anatomy_options: dict[str, Any] | None = None,
-                     progress: bool = True, **plan_options: Any) -> PipelineResult:
+                     progress: bool = True, free_feeds: bool = True, lumen: bool = True,
+                     margin_mm: float | None = None,
+                     auto_segments: tuple[int, ...] | None = None,
+                     compare_unconstrained: bool = True,
+                     **plan_options: Any) -> PipelineResult:
     """Mesh (None = bundled phantom) -> named path -> tip target -> plan -> fit check.
+
+    The plan keeps the whole wire inside the lumen (``lumen``, the clearance margin from
+    the profile unless ``margin_mm``) with free feeds (``free_feeds``); the plan without
+    the lumen is planned too for comparison (``compare_unconstrained``). With
+    ``auto_segments`` (candidate counts) the count is chosen by
+    :func:`plancore.planner.choose_segments`. The fit check samples the whole wire
+    (every 0.05 mm of every segment), not only the joints.
 
     ``anatomy_options`` go to :func:`anatomy.target_from_vessel` (``landmarks``,
     ``units``, ``coords``, ``window_end_mm``, ``centerlines``, ``backend``);
@@ -159,11 +203,68 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     provenance = {"source": "anatomy", "path": path,
                   "mesh": str(mesh_path) if mesh_path else "bundled phantom",
                   **plan_options.pop("provenance", {})}
-    plan = plan_tip(target.base_frame_points, calibration=calibration, limits=limits,
-                    wire=wire, provenance=provenance, **plan_options)
-    planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
+    margin = profile.clearance_margin_mm if margin_mm is None else float(margin_mm)
+    lum = anatomy.lumen_for_target(target, wire.diameter_mm, margin) if lumen else None
+    rng = plan_options.pop("rng", None)
+    seed = rng.bit_generator.state if rng is not None else None
+
+    def _rng() -> np.random.Generator:  # every plan of the run from the same seed state
+        if seed is None:
+            return np.random.default_rng(0)
+        g = np.random.default_rng()
+        g.bit_generator.state = seed
+        return g
+
+    def run(n: int | None, with_lumen: bool) -> PlanResult:
+        opts = dict(plan_options)
+        w = wire
+        if n is not None:
+            w = Wire(tip_length_mm=wire.tip_length_mm, diameter_mm=wire.diameter_mm,
+                     segment_length_mm=wire.tip_length_mm / n, n_segments=n, name=wire.name)
+            opts["segment_length_mm"] = wire.tip_length_mm / n
+        return plan_tip(target.base_frame_points, calibration=calibration, limits=limits,
+                        wire=w, provenance=provenance, rng=_rng(),
+                        lumen=lum if with_lumen else None, free_feeds=free_feeds, **opts)
+
+    segments_rows = None
+    if auto_segments:
+        plan, segments_rows = choose_segments(lambda n: run(n, True), tuple(auto_segments))
+    else:
+        plan = run(None, True)
+    extras: dict[str, Any] = {}
+    if segments_rows is not None:
+        extras["segment_choice"] = {"candidates": segments_rows,
+                                    "rule": "smallest n with RMS <= best (1 + 5 %) + 0.01 mm, "
+                                            "plans inside the vessel first"}
+    if lum is not None and compare_unconstrained:
+        free = run(plan.n if auto_segments else None, False)
+        free_clear = lum.wall_clearance(free.alignment.to_input_frame(
+            plan_points_along_wire(free)))
+        extras["unconstrained"] = {
+            "rms_mm": free.rms_mm, "max_mm": free.errors.max,
+            "min_clearance_mm": float(free_clear.min()),
+            "counts": list(free.counts), "feeds_mm": list(free.feeds_mm),
+            "plan_time_s": free.wall_time_s,
+            "note": "the same planner without the lumen constraint, for comparison"}
+    planned = plan.alignment.to_input_frame(plan_points_along_wire(plan))
     fit = anatomy.fit_check(target, planned, wire.diameter_mm)
-    return _finish(plan, profile, target, fit, force)
+    if plan.lumen is not None:  # the narrowest point where a clinician looks: patient axes
+        narrow = plan.alignment.to_input_frame(
+            np.asarray([plan.lumen["narrowest"]["point_plan_mm"]], dtype=float))
+        extras["narrowest_point_patient_mm"] = np.round(_patient(target, narrow)[0],
+                                                        6).tolist()
+    return _finish(plan, profile, target, fit, force, extras)
+
+
+def plan_points_along_wire(plan: PlanResult, spacing_mm: float = 0.05) -> np.ndarray:
+    """The planned wire's axis sampled along every straight segment, plan frame (m, 3)."""
+    pts = np.asarray(plan.predicted_points_mm, dtype=float)
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        k = max(1, math.ceil(float(np.linalg.norm(b - a)) / spacing_mm))
+        t = np.arange(1, k + 1)[:, None] / k
+        out.append(a + t * (b - a))
+    return np.vstack(out)
 
 
 def _points_csv(points: np.ndarray) -> str:
@@ -179,12 +280,56 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                   figures: bool = True) -> dict[str, Path]:
     """Write plan.json, the sequence, target/centerline files and the report figures.
 
-    Every file is written atomically; returns name -> path (also kept in ``result``).
+    Every file is written atomically through :class:`tipplan_cli.outfolder.OutputFolder`
+    (``out / name`` claims the name): the folder's manifest lists what the run wrote, a
+    file the tool did not write is never replaced or removed, and a killed run is told
+    apart from a complete one. Returns name -> path (also kept in ``result``).
+
+    Raises
+    ------
+    OutputFolderError
+        ``out_dir`` is unusable, or holds a file at one of the output names that the tool
+        did not write (checked before anything is written).
     """
+
+    folder = OutputFolder(out_dir)
+    folder.check(planned_outputs(anatomy=result.target is not None, fmt=fmt, figures=figures,
+                                 sequence=result.program is not None))
+    with folder as out:
+        return _write_files(result, out, fmt, figures)
+
+
+def planned_outputs(*, anatomy: bool, fmt: str = "csv", figures: bool = True,
+                    sequence: bool = True) -> list[str]:
+    """The files a run writes: ``anatomy`` (a vessel target, not a point file), the
+    sequence ``fmt``, ``figures``; files added to :func:`write_outputs` belong here too."""
+    names = ["plan.json", "target.csv"]
+    if sequence:
+        names.append(SEQUENCE_FILES[fmt])
+    if anatomy:
+        names += ["centerlines.csv", "centerlines.vtp"]
+    if figures:
+        names += ["report_target_vs_plan.png", "report_segment_errors.png", "report.html"]
+        if anatomy:
+            names += ["report_vessel_path.png", "slicer/target_window.mrk.json",
+                      "slicer/planned_tip.mrk.json", "slicer/narrowest_point.mrk.json",
+                      "slicer/planned_wire.stl"]
+    return names
+
+
+def check_output_folder(out_dir: str | Path, names: list[str],
+                        inputs: dict[str, Any] | None = None) -> None:
+    """Refuse an unusable ``--out`` before any work (see :class:`OutputFolder.check`):
+    ``names`` from :func:`planned_outputs`; ``inputs``: option -> input file, so that a
+    run never replaces its own input."""
+    OutputFolder(out_dir, inputs=inputs).check(names)
+
+
+def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
+                 ) -> dict[str, Path]:
     import robot
     from plancore import dumps_plan
 
-    out = Path(out_dir)
     files: dict[str, Path] = {}
     files["plan"] = write_atomic(out / "plan.json", dumps_plan(result.document))
     if result.program is not None:
@@ -205,13 +350,11 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
         files.update(_figures(result, out))
         from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
 
-        files.update(write_plan_views(out, result.plan, target=result.target,
-                                      planned_patient_mm=result.planned_patient, fit=result.fit))
-    # an earlier run's outputs that this run did not rewrite would be mistaken for its own
-    written = {p.relative_to(out).as_posix() for p in files.values()}
-    for name in OUTPUT_FILES:
-        if name not in written:
-            (out / name).unlink(missing_ok=True)
+        views = write_plan_views(out, result.plan, target=result.target,
+                                 planned_patient_mm=result.planned_patient, fit=result.fit)
+        out.adopt(views.values())  # written from the folder's path: list them too
+        files.update(views)
+    # files of an earlier run that this run did not rewrite are removed by the folder
     result.files = files
     return files
 
@@ -269,7 +412,10 @@ def summary_text(result: PipelineResult) -> str:
         lines.append(f"target   {plan.target.get('path', 'points')}")
     e = plan.errors
     profile = f", profile {prog.profile.name!r}" if prog is not None else " (not compiled)"
-    lines.append(f"plan     n = {plan.n} segments of {plan.feeds_mm[0]:.4f} mm, theta* = "
+    feeds = np.asarray(plan.feeds_mm)
+    seg_text = (f"{feeds[0]:.4f} mm" if np.ptp(feeds) < 1e-9
+                else f"{feeds.min():.3f}-{feeds.max():.3f} mm (sum {feeds.sum():.3f})")
+    lines.append(f"plan     n = {plan.n} segments of {seg_text}, theta* = "
                  f"{plan.calibration.theta_per_pinch_deg:.3f} deg/pinch, "
                  f"M = {plan.limits.max_pinches}{profile}")
     lines += ["", "  seg  roll [deg]  pinches  feed [mm]  error [mm]  roll quant. [deg]"]
@@ -281,7 +427,8 @@ def summary_text(result: PipelineResult) -> str:
                         if prog is not None else f"{'-':>17}"))
     lines += ["  (segment 1 = most distal, shaped first; error at the segment's distal joint)",
               "",
-              f"error    RMS {e.rms:.4f} mm, mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
+              f"error    RMS {e.rms:.4f} mm (objective {plan.solver.objective_rms_mm:.4f}), "
+              f"mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
               f"min {e.min:.4f} mm; relaxed optimum RMS {plan.relaxed_rms_mm:.4f} mm "
               "(lower bound)",
               f"shaft    global roll {plan.global_roll_deg:+.3f} deg: turn the shaft by this "
@@ -292,8 +439,33 @@ def summary_text(result: PipelineResult) -> str:
     if result.fit is not None:
         f = result.fit
         verdict = "PENETRATES THE WALL" if f.penetrates else "inside the lumen"
-        lines.append(f"fit      min clearance to the wall {f.min_clearance_mm:.3f} mm at point "
-                     f"{f.worst_point} ({verdict})")
+        lum = plan.lumen or {}
+        where = (f" at {lum['narrowest']['s_mm']:.2f} mm along the tip (segment "
+                 f"{lum['narrowest']['segment']})" if "narrowest" in lum
+                 else f" at sample {f.worst_point}")
+        lines.append(f"fit      min clearance to the wall along the whole wire "
+                     f"{f.min_clearance_mm:.3f} mm{where} ({verdict}; required "
+                     f"{lum.get('required_clearance_mm', 0.0):.3f} mm beyond the wire radius)")
+        active = lum.get("active_constraints") or []
+        if active:
+            lines.append("lumen    active at " + ", ".join(
+                f"segment {a['segment']} ({a['s_mm']:.1f} mm)" for a in active[:6])
+                + (" ..." if len(active) > 6 else ""))
+        hw = lum.get("hardware_active") or {}
+        parts = [f"{label} on segments {hw[key]}" for key, label in (
+            ("pinches_at_max", f"pinches at M = {plan.limits.max_pinches}"),
+            ("feeds_at_min", f"feeds at {plan.limits.feed_min_mm:g} mm"),
+            ("feeds_at_max", f"feeds at {plan.limits.feed_max_mm:g} mm")) if hw.get(key)]
+        if parts:
+            lines.append("limits   " + "; ".join(parts))
+    free = plan.extras.get("unconstrained")
+    if free is not None:
+        lines.append(f"compare  without the lumen constraint: RMS {free['rms_mm']:.4f} mm, min "
+                     f"clearance {free['min_clearance_mm']:.3f} mm")
+    if plan.feeds_report is not None:
+        fr = plan.feeds_report
+        lines.append(f"feeds    {fr['mode']}, on the {fr['grid_step_mm']:.6g} mm stage grid "
+                     f"(rounding loss {fr['grid_rounding_loss_rms_mm']:+.5f} mm RMS, relaxed)")
     s = plan.solver
     lines.append(f"solver   IPOPT {s.status} ({s.iterations} iterations, {s.nlp_solves} "
                  f"solves), {s.candidates} count vectors polished"
