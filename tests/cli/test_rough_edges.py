@@ -93,3 +93,20 @@ def test_the_simulator_keeps_its_record_on_sigterm(tmp_path):
             proc.kill()
     assert proc.returncode == 0, err
     assert record.exists() and '"tipplan.firmware-sim-record"' in record.read_text()
+
+
+def test_send_shows_no_progress_bar_in_a_pipe(tmp_path, capsys, serve_robot):
+    import plancore
+    from plancore.plandoc import dumps_plan
+    from robot import VirtualBenchHardware, VirtualFirmware, load_profile
+
+    prof = load_profile()
+    plan = tmp_path / "plan.json"
+    plan.write_text(dumps_plan({
+        "wire": plancore.Wire().to_dict(), "calibration": prof.calibration().to_dict(),
+        "limits": prof.hardware_limits().to_dict(),
+        "commands": plancore.paper_shape("C").to_dict()}))
+    url = serve_robot(VirtualFirmware(VirtualBenchHardware(prof)))
+    assert main(["send", str(plan), "--port", url, "--yes"]) == 0
+    err = capsys.readouterr().err
+    assert "shaping" not in err and "%|" not in err  # pytest's stderr is not a terminal

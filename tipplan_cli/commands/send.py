@@ -94,6 +94,8 @@ def _ask(step: Step, resumed: bool) -> bool:
           "Is the wire loaded with its tip at the bend point and the area clear? [y/N] ",
           end="", file=sys.stderr, flush=True)
     answer = sys.stdin.readline().strip().lower()
+    if not sys.stderr.isatty():  # the typed newline is not in a logged stderr: end the line
+        print(file=sys.stderr)
     return answer in ("y", "yes")
 
 
@@ -160,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
         nonlocal bar
         if bar is None:
             bar = tqdm(total=program.n_segments, initial=done_before, unit="segment",
-                       desc="shaping", file=sys.stderr, leave=True)
+                       desc="shaping", file=sys.stderr, leave=True,
+                       disable=None)  # a bar on a terminal only, not in a pipe or log
         done = sum(1 for e in ends if e <= ordinal)
         if done != bar.n:  # one update per finished segment
             bar.update(done - bar.n)
