@@ -80,7 +80,8 @@ def plot_vessel_placement(
             ax.set_ylim(lo[1], hi[1])
         ax.set_xlabel(f"{axis_labels[i]} [mm]")
         ax.set_ylabel(f"{axis_labels[j]} [mm]")
-        ax.set_aspect("equal", adjustable="datalim")
+        # fixed (focused) limits: let the axes box take the aspect, not the data limits
+        ax.set_aspect("equal", adjustable="box" if focus_margin_mm is not None else "datalim")
         ax.grid(alpha=0.3)
         if view_names is not None:
             ax.set_title(view_names[v], fontsize=10)
