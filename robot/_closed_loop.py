@@ -2,7 +2,9 @@
 
 The job has a fixed layout of step slots (``docs/closed_loop.md``): load, then per
 segment k (i) open, (ii) roll, (iii) close the Stabilizer, M pinch slots k.4.1..k.4.M,
-(v) retract and open, (vi) feed (k < n). Its length is known when the job starts (the
+T trim slots k.4.(M+1)..k.4.(M+T) (each: open, roll, close, one pinch at the profile's
+trim level; T = 0 when the profile has no ``trim_pinch_level``), (v) retract and open,
+(vi) feed (k < n). Its length is known when the job starts (the
 ``JOB`` line's nsteps), its content is not: the host streams up to a measurement point
 through the sender's core (:func:`robot._sender.send_program` with ``pauses``), takes a
 camera frame, lets :class:`plancore.closed_loop.ClosedLoopController` update the wire
@@ -15,6 +17,7 @@ state; the sender's journal and the firmware's ``last`` still guarantee each ste
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -75,11 +78,12 @@ class ClosedLoopProgram(Program):
         return self.closed_loop_identity
 
 
-def slot_layout(n: int, max_pinches: int) -> list[StepId]:
+def slot_layout(n: int, max_pinches: int, trims: int = 0) -> list[StepId]:
+    """Step ids of a closed-loop job: n segments, M pinch and T trim slots each."""
     ids = [StepId(1, 0)]
     for k in range(1, n + 1):
         ids += [StepId(k, 1), StepId(k, 2), StepId(k, 3)]
-        ids += [StepId(k, 4, p) for p in range(1, max_pinches + 1)]
+        ids += [StepId(k, 4, p) for p in range(1, max_pinches + trims + 1)]
         ids.append(StepId(k, 5))
         if k < n:
             ids.append(StepId(k, 6))
@@ -105,7 +109,14 @@ class ClosedLoopJob:
         self.base = program
         self.profile = program.profile
         plan = program.plan
-        self.options = options or ClosedLoopOptions()
+        # trims come from the profile: its light level, or none
+        self.trim_level = self.profile.trim_pinch_level
+        trim_theta = (0.0 if self.trim_level is None
+                      else self.trim_level.calibration.theta_per_pinch_rad
+                      * plan.calibration.theta_per_pinch_rad
+                      / self.profile.default_pinch_level.calibration.theta_per_pinch_rad)
+        self.options = dataclasses.replace(options or ClosedLoopOptions(),
+                                           trim_theta_rad=trim_theta)
         self.limits = self.profile.hardware_limits()
         self.ctrl = ClosedLoopController(target_mm, plan.commands, plan.calibration,
                                          self.limits, self.options)
@@ -113,7 +124,8 @@ class ClosedLoopJob:
         self.on_report = on_report
         self.n = plan.commands.n
         self.m = self.limits.max_pinches
-        self.ids = slot_layout(self.n, self.m)
+        self.t = self.options.max_trims if trim_theta > 0 else 0
+        self.ids = slot_layout(self.n, self.m, self.t)
         self.steps = _LazySteps(self.ids)
         self.index = {sid: i for i, sid in enumerate(self.ids)}
         self.path = Path(journal_path)
@@ -173,6 +185,9 @@ class ClosedLoopJob:
             elif kind == "pinch":
                 self.ctrl.add_pinch()
                 self._decide_pinch()
+            elif kind == "trim":
+                self.ctrl.add_trim(float(ev["roll_rad"]))
+                self._decide_trim(float(ev["roll_rad"]))
             elif kind == "finish":
                 self.ctrl.finish_segment()
                 self._decide_finish()
@@ -239,12 +254,35 @@ class ClosedLoopJob:
         p = int(self.ctrl.counts[self.ctrl.k])
         self.stop_at = self._pinch_step(k, p, p - self.ctrl.extra_on_active)
 
+    def _decide_trim(self, roll_rad: float) -> None:
+        s = self.profile.settings
+        k = self.ctrl.k + 1
+        t = self.ctrl.trims_on_active
+        self.rolls_executed.append(roll_rad)
+        pos, _ = plan_rolls(self.rolls_executed, self.profile.roll_step_rad,
+                            self.profile.roll_travel_rad)
+        beta = self.trim_level.beta_deg  # type: ignore[union-attr]
+        self.stop_at = self._put(
+            StepId(k, 4, self.m + t),
+            [Move("S", s["stabilizer"]["open_deg"]), Move("J", s["carriage"]["jaw_open_deg"]),
+             Move("R", self.profile.roll_direction * pos[-1]),
+             Move("S", s["stabilizer"]["closed_deg"]), Move("J", beta),
+             Move("X", self.profile.pinch_stroke_steps),
+             Move("D", int(s["timing"]["pinch_dwell_ms"])),
+             Move("J", s["carriage"]["jaw_open_deg"]), Move("X", 0)],
+            f"(iv) segment {k}: trim {t} at roll {math.degrees(roll_rad):.4f} deg, "
+            f"beta = {beta:g} deg (closed loop)")
+
     def _decide_finish(self) -> None:
         s = self.profile.settings
         k = self.ctrl.k  # just finished
         used = int(self.ctrl.counts[k - 1])
         for p in range(used + 1, self.m + 1):
             self._put(StepId(k, 4, p), [Move("D", 0)], f"(iv) segment {k}: pinch slot {p} unused")
+        trims = sum(1 for seg, _ in self.ctrl.trims if seg == k - 1)
+        for t in range(trims + 1, self.t + 1):
+            self._put(StepId(k, 4, self.m + t), [Move("D", 0)],
+                      f"(iv) segment {k}: trim slot {t} unused")
         last = self._put(StepId(k, 5), [Move("X", 0), Move("J", s["carriage"]["jaw_open_deg"]),
                                         Move("S", s["stabilizer"]["open_deg"])],
                          f"(v) segment {k}: retract carriage, open Stabilizer")
@@ -264,6 +302,10 @@ class ClosedLoopJob:
             self._log({"kind": "pinch"})
             self.ctrl.add_pinch()
             self._decide_pinch()
+        elif rep.trim_roll_rad is not None:
+            self._log({"kind": "trim", "roll_rad": rep.trim_roll_rad})
+            self.ctrl.add_trim(rep.trim_roll_rad)
+            self._decide_trim(rep.trim_roll_rad)
         else:
             self._log({"kind": "finish"})
             self.ctrl.finish_segment()

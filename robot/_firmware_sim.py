@@ -247,10 +247,10 @@ class VirtualBenchHardware:
             raise MechanicalFaultError(f"step {step_id}: a pinch must be one stroke of "
                                   f"{p.pinch_stroke_steps} steps from home (got {old} -> {new})")
         beta = float(self.pos["J"])
-        nominal = (self.wire.wire_theta_rad if beta == self._default_beta
-                   else self._nominal[beta] + self.wire.wire_theta_rad
-                   - self._nominal[self._default_beta])
-        theta = self.noise.draw_pinch(nominal, self.rng)
+        # another level bends by its calibrated share of this wire's bend, with the same
+        # share of the scatter (scatter proportional to the bend)
+        share = self._nominal[beta] / self._nominal[self._default_beta]
+        theta = share * self.noise.draw_pinch(self.wire.wire_theta_rad, self.rng)
         self.wire.state.pinch(theta)
         self.wire.bends_rad.append(theta)
         self.pinches.append(PinchRecord(self.wire.job, ordinal, step_id, theta, beta))

@@ -65,6 +65,8 @@ _SPEC: dict[str, dict[str, tuple[Any, float | None, float | None, bool]]] = {
         "jaw_open_deg": (_NUM, *SERVO_RANGE_DEG, True),
         "jaw_grip_deg": (_NUM, *SERVO_RANGE_DEG, True),
         "default_pinch_level": (int, 0, 1000, False),
+        # the light level the closed loop trims with (docs/closed_loop.md); optional
+        "trim_pinch_level": (int, 0, 1000, False),
         "pinch_levels": (list, None, None, True),
     },
     "timing": {
@@ -211,6 +213,12 @@ class RobotProfile:
     @property
     def default_pinch_level(self) -> PinchLevel:
         return self.pinch_levels[int(self.settings["carriage"].get("default_pinch_level", 0))]
+
+    @property
+    def trim_pinch_level(self) -> PinchLevel | None:
+        """The light level closed-loop trims use (``[carriage] trim_pinch_level``), or None."""
+        i = self.settings["carriage"].get("trim_pinch_level")
+        return None if i is None else self.pinch_levels[int(i)]
 
     # -- the wire it shapes -----------------------------------------------------------
     def wire_setting(self, key: str) -> Any:
@@ -408,6 +416,18 @@ def _check_consistency(p: RobotProfile) -> None:
         raise ProfileError(f"{where}: [carriage] default_pinch_level "
                            f"{car['default_pinch_level']} does not exist "
                            f"({len(p.pinch_levels)} level(s))")
+    trim = car.get("trim_pinch_level")
+    if trim is not None:
+        if int(trim) >= len(p.pinch_levels):
+            raise ProfileError(f"{where}: [carriage] trim_pinch_level {trim} does not exist "
+                               f"({len(p.pinch_levels)} level(s))")
+        t_cal = p.pinch_levels[int(trim)].calibration
+        d_cal = p.default_pinch_level.calibration
+        if not 0 < t_cal.theta_per_pinch_rad < d_cal.theta_per_pinch_rad:
+            raise ProfileError(f"{where}: [carriage] trim_pinch_level {trim} must bend less "
+                               f"than the default level and more than 0 (it bends "
+                               f"{t_cal.theta_per_pinch_deg:.3f} deg, the default "
+                               f"{d_cal.theta_per_pinch_deg:.3f} deg)")
     for sec, a, b in (("nozzle", "clamp_open_deg", "clamp_closed_deg"),
                       ("stabilizer", "open_deg", "closed_deg")):
         if s[sec][a] == s[sec][b]:

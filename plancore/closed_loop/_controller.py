@@ -5,10 +5,20 @@ Sequence for segment k (distal first, as the robot shapes)::
     cmd = ctrl.propose_segment()      # roll and pinches of segment k from the current plan
     ctrl.start_segment(cmd)           # the robot rolls and pinches
     report = ctrl.observe(frame)      # camera frame of segments k..1
-    while report.extra_pinch:         # the bend is short and one more pinch helps
-        ctrl.add_pinch()              # the robot pinches segment k once more
+    while report.wants_more:
+        if report.extra_pinch:        # the bend is short and one more pinch helps
+            ctrl.add_pinch()          # the robot pinches segment k once more
+        else:                         # a trim: a light pinch at its own roll
+            ctrl.add_trim(report.trim_roll_rad)
         report = ctrl.observe(frame)
     ctrl.finish_segment()             # the robot feeds the next segment
+
+A *trim* is a pinch at the profile's light pinch level (``trim_theta_rad``, a fraction
+of a full pinch) after rolling the nozzle to a roll of its own, on the segment just
+bent: it turns the segment's bend vector by a small amount in a chosen direction, so it
+can correct both a bend that came out short and one whose plane is off (a roll error).
+It never takes bend back: its roll is within ``trim_window_rad`` of the segment's
+measured bend direction (a pinch at phi + 180 deg would unbend the wire).
 
 Everything here is pure and deterministic: the controller's state is a function of the
 plan, the options and the sequence of frames and decisions, so a resumed job rebuilds it
@@ -52,6 +62,16 @@ class ClosedLoopOptions:
         (at the base: its scatter swings the whole tip and nothing can correct it),
         weighted 1; independent of ``variance_weight``
     lm_iterations, count_rounds : effort of the re-plan
+    trim_theta_rad : float, rad, bend of one pinch at the light (trim) pinch level as
+        calibrated; 0 (the default) = no trims. Its value on this wire is taken as
+        ``trim_theta_rad * theta_w / theta*`` (the wire's estimate scales both levels) and
+        its scatter as the spread scaled the same way
+    max_trims : int, trims allowed per segment
+    trim_window_rad : float, rad, a trim's roll is within this of the segment's
+        measured bend direction (at most 90 deg: never against the bend)
+    trim_last_bend : bend the last segment the plan bends one full pinch short and
+        complete it with trims, when ``max_trims`` trims reach 1.2 full pinches (nothing
+        after it can correct it; see :meth:`ClosedLoopController._approach_from_below`)
     """
 
     roll_sigma_rad: float = math.radians(5.0)
@@ -61,11 +81,19 @@ class ClosedLoopOptions:
     terminal_variance: bool = False
     lm_iterations: int = 12
     count_rounds: int = 4
+    trim_theta_rad: float = 0.0
+    max_trims: int = 7
+    trim_last_bend: bool = True
+    trim_window_rad: float = math.radians(90.0)
 
     def __post_init__(self) -> None:
         check_finite_scalar("roll_sigma_rad", self.roll_sigma_rad, low=0, low_open=True)
         check_int("max_extra_pinches", self.max_extra_pinches, low=0)
         check_finite_scalar("variance_weight", self.variance_weight, low=0)
+        check_finite_scalar("trim_theta_rad", self.trim_theta_rad, low=0)
+        check_int("max_trims", self.max_trims, low=0)
+        check_finite_scalar("trim_window_rad", self.trim_window_rad, low=0,
+                            high=math.pi / 2)
 
     def to_dict(self) -> dict[str, Any]:
         return {"roll_sigma_deg": math.degrees(self.roll_sigma_rad),
@@ -73,7 +101,10 @@ class ClosedLoopOptions:
                 "spread_prior_log_sd": self.spread_prior.log_sd,
                 "max_extra_pinches": self.max_extra_pinches,
                 "variance_weight": self.variance_weight,
-                "terminal_variance": self.terminal_variance}
+                "terminal_variance": self.terminal_variance,
+                "trim_theta_deg": math.degrees(self.trim_theta_rad),
+                "max_trims": self.max_trims, "trim_last_bend": self.trim_last_bend,
+                "trim_window_deg": math.degrees(self.trim_window_rad)}
 
 
 @dataclass(frozen=True)
@@ -102,7 +133,8 @@ class CycleReport:
     posterior : WirePosterior, this wire's bend per pinch and spread
     measured_bend_rad : float, rad, fitted total bend of segment k
     fit_rms : float, RMS normalised camera residual of the shape fit
-    extra_pinch : bool, the loop asks for one more pinch on segment k
+    extra_pinch : bool, the loop asks for one more (full) pinch on segment k
+    trim_roll_rad : float or None, rad, the loop asks for a trim at this nozzle roll
     remaining : CommandSequence or None, re-planned segments k+1..n (None after n)
     predicted_mm : (n+1, 3) float, mm, finished tip predicted from here
     predicted_rms_mm : float, mm, its RMS joint error to the target
@@ -124,12 +156,20 @@ class CycleReport:
     replan_time_s: float
     fit_time_s: float
     replan_cpu_s: float = 0.0
+    trim_roll_rad: float | None = None
+
+    @property
+    def wants_more(self) -> bool:
+        """The loop asks for a corrective pinch or a trim on segment k."""
+        return self.extra_pinch or self.trim_roll_rad is not None
 
     def to_dict(self) -> dict[str, Any]:
         return {"segment": self.segment, "pinches_on_segment": self.pinches_on_segment,
                 "estimate": self.posterior.to_dict(),
                 "measured_bend_deg": math.degrees(self.measured_bend_rad),
                 "fit_rms": self.fit_rms, "extra_pinch": self.extra_pinch,
+                "trim_roll_deg": (None if self.trim_roll_rad is None
+                                  else math.degrees(self.trim_roll_rad)),
                 "remaining": None if self.remaining is None else {
                     "rolls_deg": list(self.remaining.rolls_deg),
                     "counts": list(self.remaining.counts)},
@@ -170,10 +210,19 @@ class ClosedLoopController:
         self.prior_sd = calibration.theta_std_rad or 0.1 * calibration.theta_per_pinch_rad
         self.k = 0  # segments finished
         self.active: SegmentCommand | None = None
-        self.group_segments: list[int] = []
+        # units: a segment's own roll and pinches, or a trim (see the module docstring)
+        self.unit_rolls: list[float] = []
+        self.unit_feeds: list[float] = []
+        self.unit_joint: list[bool] = []
+        self.active_unit = -1
+        self.group_units: list[int] = []
         self.group_counts: list[int] = []
-        self.frames: list[tuple[Measurement, int]] = []
+        self.group_full: list[bool] = []
+        self.frames: list[tuple[Measurement, int, int]] = []
         self.extra_on_active = 0
+        self.trims_on_active = 0
+        self.from_below = False
+        self.trims: list[tuple[int, float]] = []  # (segment, commanded roll), all so far
         self.awaiting_frame = False
         self.fit: FitResult | None = None
         self.posterior: WirePosterior = theta_posterior(
@@ -192,7 +241,8 @@ class ClosedLoopController:
         return self.posterior.theta_mean_rad
 
     def executed(self) -> CommandSequence:
-        """Rolls and total pinches of the segments bent so far (with corrections)."""
+        """Rolls and total full pinches of the segments bent so far (with corrective
+        pinches; the trims are in :attr:`trims`)."""
         k = self.k + (1 if self.active is not None else 0)
         return CommandSequence(tuple(self.rolls[:k]), tuple(int(c) for c in self.counts[:k]),
                                tuple(self.feeds[:k]))
@@ -204,8 +254,22 @@ class ClosedLoopController:
             raise InvalidValueError(f"closed loop: segment {self.active.segment} is not "
                                     "finished")
         k = self.k
-        return SegmentCommand(k + 1, float(self.rolls[k]), int(self.counts[k]),
-                              float(self.feeds[k]))
+        count = int(self.counts[k])
+        if self._approach_from_below(k):
+            count -= 1  # the trims complete it, measured after each
+        return SegmentCommand(k + 1, float(self.rolls[k]), count, float(self.feeds[k]))
+
+    def _approach_from_below(self, k: int) -> bool:
+        """Bend segment k one full pinch short and complete it with trims?
+
+        Done for the last segment the plan bends: nothing bent after it can correct its
+        scatter (it swings everything distal to it), and a trim cannot take bend back,
+        so the loop approaches its bend from below in light, measured steps.
+        """
+        o = self.options
+        return (o.trim_theta_rad > 0 and o.trim_last_bend and int(self.counts[k]) > 0
+                and not np.any(self.counts[k + 1:] > 0)
+                and o.max_trims * self.trim_theta_rad >= 1.2 * self.theta_rad)
 
     def start_segment(self, cmd: SegmentCommand) -> None:
         """The robot rolls segment ``cmd.segment`` and applies ``cmd.count`` pinches."""
@@ -213,24 +277,52 @@ class ClosedLoopController:
             raise InvalidValueError(f"closed loop: expected segment {self.k + 1}, got "
                                     f"{cmd.segment}")
         check_int("count", cmd.count, low=0, high=self.limits.max_pinches)
+        self.from_below = cmd.count < int(self.counts[self.k])
         self.active = cmd
         self.rolls[self.k] = cmd.roll_rad
         self.counts[self.k] = cmd.count
+        self._add_unit(cmd.roll_rad, float(self.feeds[self.k]), joint=True)
+        self.active_unit = len(self.unit_rolls) - 1
         if cmd.count > 0:
-            self.group_segments.append(self.k)
-            self.group_counts.append(cmd.count)
+            self._add_group(cmd.count, full=True)
         self.extra_on_active = 0
+        self.trims_on_active = 0
         self.awaiting_frame = True
+
+    def _add_unit(self, roll: float, feed: float, *, joint: bool) -> None:
+        self.unit_rolls.append(float(roll))
+        self.unit_feeds.append(feed)
+        self.unit_joint.append(joint)
+
+    def _add_group(self, count: int, *, full: bool) -> None:
+        self.group_units.append(len(self.unit_rolls) - 1 if not full else self.active_unit)
+        self.group_counts.append(count)
+        self.group_full.append(full)
 
     def add_pinch(self) -> None:
         """The robot applied one corrective pinch to the active segment."""
         if self.active is None or self.awaiting_frame:
             raise InvalidValueError("closed loop: a corrective pinch needs a measured, "
                                     "active segment")
+        if self.trims_on_active:
+            raise InvalidValueError("closed loop: a full pinch after a trim would be at the "
+                                    "trim's roll; trims come last on a segment")
         self.counts[self.k] += 1
-        self.group_segments.append(self.k)
-        self.group_counts.append(1)
+        self._add_group(1, full=True)
         self.extra_on_active += 1
+        self.awaiting_frame = True
+
+    def add_trim(self, roll_rad: float) -> None:
+        """The robot rolled to ``roll_rad`` and applied one trim pinch to the active segment."""
+        if self.active is None or self.awaiting_frame:
+            raise InvalidValueError("closed loop: a trim needs a measured, active segment")
+        if self.options.trim_theta_rad <= 0:
+            raise InvalidValueError("closed loop: trims are off (trim_theta_rad = 0)")
+        check_finite_scalar("trim roll", roll_rad)
+        self._add_unit(roll_rad, 0.0, joint=False)
+        self._add_group(1, full=False)
+        self.trims_on_active += 1
+        self.trims.append((self.k, float(roll_rad)))
         self.awaiting_frame = True
 
     def finish_segment(self) -> None:
@@ -249,31 +341,38 @@ class ClosedLoopController:
             raise InvalidValueError(f"camera frame: expected the {j} joints of segments "
                                     f"{j}..1, got {frame.segments_bent}")
         t0 = time.perf_counter()
-        self.frames.append((frame, len(self.group_segments)))
-        x0 = self._warm_start(j)
-        fit = fit_bent_part(self.frames, np.array(self.group_segments, dtype=int),
-                            self.rolls[:j], self.feeds[:j],
-                            roll_sigma_rad=self.options.roll_sigma_rad, x0=x0)
+        self.frames.append((frame, len(self.group_units), len(self.unit_rolls)))
+        x0 = self._warm_start()
+        fit = fit_bent_part(self.frames, np.array(self.group_units, dtype=int),
+                            np.array(self.unit_rolls), np.array(self.unit_feeds),
+                            roll_sigma_rad=self.options.roll_sigma_rad, x0=x0,
+                            joint_units=np.array(self.unit_joint))
         self.fit = fit
         self.distal = fit.distal_mm
+        full = np.flatnonzero(self.group_full)
         self.posterior = theta_posterior(
-            fit.group_bends_rad, fit.group_cov, np.array(self.group_counts),
-            prior_mean_rad=self.prior_mean, prior_sd_rad=self.prior_sd,
-            spread=self.options.spread_prior)
+            fit.group_bends_rad[full], fit.group_cov[np.ix_(full, full)],
+            np.array(self.group_counts)[full], prior_mean_rad=self.prior_mean,
+            prior_sd_rad=self.prior_sd, spread=self.options.spread_prior)
         t_fit = time.perf_counter() - t0
         self.awaiting_frame = False
         t1, c1 = time.perf_counter(), time.process_time()
         plan_a = self._replan(fit.distal_mm)
-        extra = False
+        best = plan_a.expected_mm2
+        extra, trim_roll = False, None
+        main_roll = float(fit.rolls_rad[self.active_unit])
         if self._may_add_pinch(fit):
-            theta = self.theta_rad
-            distal_b = pinch_once(fit.distal_mm, fit.rolls_rad[j - 1], theta)
+            distal_b = pinch_once(fit.distal_mm, main_roll, self.theta_rad)
             plan_b = self._replan(distal_b)
-            var_b = self._extra_pinch_variance(plan_b, fit.distal_mm, fit.rolls_rad[j - 1])
-            if plan_b.expected_mm2 * 1 + var_b < plan_a.expected_mm2:
-                extra = True
+            var_b = self._extra_pinch_variance(plan_b, fit.distal_mm, main_roll)
+            if plan_b.expected_mm2 + var_b < best:
+                extra, best = True, plan_b.expected_mm2 + var_b
+        if self._may_trim():
+            roll, cost = self._best_trim(fit.distal_mm, self.bend_direction_rad(), plan_a)
+            if cost < best:
+                extra, trim_roll, best = False, roll, cost
         chosen = plan_a
-        if not extra:
+        if not (extra or trim_roll is not None):
             self.rolls[j:] = plan_a.rolls_rad
             self.counts[j:] = plan_a.counts
         t_replan, c_replan = time.perf_counter() - t1, time.process_time() - c1
@@ -283,33 +382,103 @@ class ClosedLoopController:
                                         tuple(int(c) for c in chosen.counts),
                                         tuple(self.feeds[j:]))
         npts = self.n
+        seg_units = [u for u in range(self.active_unit, len(self.unit_rolls))]
         report = CycleReport(
-            segment=j, pinches_on_segment=int(self.counts[self.k]), posterior=self.posterior,
-            measured_bend_rad=float(fit.bends_rad[j - 1]), fit_rms=fit.rms_residual,
+            segment=j, pinches_on_segment=int(self.counts[self.k]) + self.trims_on_active,
+            posterior=self.posterior,
+            measured_bend_rad=float(np.sum(fit.bends_rad[seg_units])), fit_rms=fit.rms_residual,
             extra_pinch=extra, remaining=remaining, predicted_mm=chosen.predicted_mm,
             predicted_rms_mm=math.sqrt(chosen.cost_mm2 / npts),
             expected_rms_mm=math.sqrt(chosen.expected_mm2 / npts),
-            replan_time_s=t_replan, fit_time_s=t_fit, replan_cpu_s=c_replan)
+            replan_time_s=t_replan, fit_time_s=t_fit, replan_cpu_s=c_replan,
+            trim_roll_rad=trim_roll)
         self.reports.append(report)
         return report
 
-    def _warm_start(self, j: int) -> np.ndarray:
-        n_g = len(self.group_segments)
+    @property
+    def trim_theta_rad(self) -> float:
+        """This wire's bend per trim pinch: the calibrated trim scaled by the estimate."""
+        return self.options.trim_theta_rad * self.theta_rad / self.prior_mean
+
+    def _warm_start(self) -> np.ndarray:
         theta = self.theta_rad
-        groups = np.array([c * theta for c in self.group_counts], dtype=float)
-        rolls = self.rolls[:j].copy()
+        groups = np.array([c * theta if f else self.trim_theta_rad
+                           for c, f in zip(self.group_counts, self.group_full, strict=True)],
+                          dtype=float)
+        rolls = np.array(self.unit_rolls, dtype=float)
         if self.fit is not None:
             old_g = self.fit.group_bends_rad
             groups[:old_g.size] = old_g
             rolls[:self.fit.rolls_rad.size] = self.fit.rolls_rad
-        return np.concatenate([groups[:n_g], rolls])
+        return np.concatenate([groups, rolls])
 
     def _may_add_pinch(self, fit: FitResult) -> bool:
-        j = self.k + 1
         planned = int(self.counts[self.k]) - self.extra_on_active
         return (planned > 0 and self.extra_on_active < self.options.max_extra_pinches
+                and self.trims_on_active == 0
                 and self.counts[self.k] < self.limits.max_pinches
-                and fit.bends_rad[j - 1] < planned * self.theta_rad)
+                and fit.bends_rad[self.active_unit] < planned * self.theta_rad)
+
+    def _may_trim(self) -> bool:
+        return (self.options.trim_theta_rad > 0
+                and (int(self.counts[self.k]) > 0 or self.from_below)
+                and self.trims_on_active < self.options.max_trims)
+
+    def bend_direction_rad(self) -> float:
+        """Roll of the active segment's bend so far (fitted), rad.
+
+        The direction of the sum of its units' bend vectors ``b_u (cos psi_u, sin psi_u)``
+        (the small-angle composition of the pinches at one joint); the segment's
+        commanded roll while it is still straight.
+        """
+        units = range(self.active_unit, len(self.unit_rolls))
+        if self.fit is None:
+            return float(self.rolls[self.k])
+        b = self.fit.bends_rad[list(units)]
+        r = self.fit.rolls_rad[list(units)]
+        v = np.array([np.sum(b * np.cos(r)), np.sum(b * np.sin(r))])
+        if np.hypot(*v) < 1e-9:
+            return float(self.unit_rolls[self.active_unit])
+        return float(math.atan2(v[1], v[0]))
+
+    def _best_trim(self, distal: np.ndarray, reference_roll: float,
+                   plan: ReplanResult) -> tuple[float, float]:
+        """Best trim roll and its expected squared error (mm^2, sum over the joints).
+
+        The segments still to bend keep ``plan`` (not re-optimised for the trim: a
+        conservative estimate of what the trim gains); the trim is charged its own
+        variance (bend scatter and roll scatter) and the plan's future variance.
+        """
+        j = self.k + 1
+        w = self.options.trim_window_rad
+        offsets = np.linspace(-w, w, 2 * max(int(round(math.degrees(w) / 7.5)), 1) + 1)
+        rolls = reference_roll + offsets
+        step = self.limits.roll_step_rad
+        if step > 0:  # on the nozzle's grid, still inside the window
+            rolls = np.round(rolls / step) * step
+            off = np.remainder(rolls - reference_roll + math.pi, 2 * math.pi) - math.pi
+            rolls = rolls[np.abs(off) <= w + 1e-12]
+        theta_t = self.trim_theta_rad
+        sig_t = self.posterior.sigma_mean_rad * theta_t / max(self.theta_rad, 1e-9)
+        sig_r = self.options.roll_sigma_rad
+        h = 1e-6
+        b = rolls.size
+        cand = np.stack([pinch_once(distal, r, theta_t) for r in rolls])
+        d_theta = np.stack([pinch_once(distal, r, theta_t + h) for r in rolls])
+        d_roll = np.stack([pinch_once(distal, r + h, theta_t) for r in rolls])
+        pr = np.repeat(plan.rolls_rad[None], b, axis=0)
+        pb = np.repeat((plan.counts * self.theta_rad)[None], b, axis=0)
+        feeds = self.feeds[j:]
+        p0 = compose(pr, pb, feeds, cand)[:, 1:]
+        pt = compose(pr, pb, feeds, d_theta)[:, 1:]
+        pp = compose(pr, pb, feeds, d_roll)[:, 1:]
+        err = np.sum((p0 - self.target[None, 1:]) ** 2, axis=(1, 2))
+        var = (sig_t ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
+               + sig_r ** 2 * np.sum(((pp - p0) / h) ** 2, axis=(1, 2)))
+        future = plan.expected_mm2 - plan.cost_mm2
+        total = err + var + future
+        i = int(np.argmin(total))
+        return float(rolls[i]), float(total[i])
 
     def _replan(self, distal: np.ndarray) -> ReplanResult:
         j = self.k + 1
@@ -345,8 +514,9 @@ class ClosedLoopController:
         """Rebuild the state from journalled events (see :meth:`event_log`).
 
         Each event is ``{"kind": "segment", "command": {...}}``,
-        ``{"kind": "frame", "measurement": {...}}``, ``{"kind": "pinch"}`` or
-        ``{"kind": "finish"}``, in the order they happened.
+        ``{"kind": "frame", "measurement": {...}}``, ``{"kind": "pinch"}``,
+        ``{"kind": "trim", "roll_rad": r}`` or ``{"kind": "finish"}``, in the order they
+        happened.
         """
         for ev in events:
             kind = ev.get("kind")
@@ -358,6 +528,8 @@ class ClosedLoopController:
                 self.observe(Measurement.from_dict(ev["measurement"]))
             elif kind == "pinch":
                 self.add_pinch()
+            elif kind == "trim":
+                self.add_trim(float(ev["roll_rad"]))
             elif kind == "finish":
                 self.finish_segment()
             else:

@@ -1,11 +1,15 @@
 """The bent part's actual bends and rolls, fitted to every camera frame so far.
 
 Unknowns: the bend of each pinch group ``g`` (rad; flat prior, so that the fit is the
-likelihood the wire estimate needs) and the material-frame roll ``psi_s`` of every bent
-segment (rad; prior ``N(phi_s, sigma_r^2)`` around the commanded roll). A frame taken
-after j segments sees, in the lab frame, ``Rz(-psi_j) D_j(psi, g)``: the chain of
-segments j..1 turned by the nozzle's actual roll. A common roll offset of all psi is
-invisible to the camera (the nozzle's own error); the roll prior fixes that gauge.
+likelihood the wire estimate needs) and the material-frame roll ``psi_u`` of every bent
+unit (rad; prior ``N(phi_u, sigma_r^2)`` around the commanded roll). A *unit* is one
+roll of the nozzle followed by pinches: a segment's own roll and pinches, or a trim
+(pinches at a light level after a roll of their own on the same segment), which acts as
+a segment of zero length just proximal to its segment (it bends at the same joint, after
+the segment's own pinches). A frame taken after u units sees, in the lab frame,
+``Rz(-psi_u) D_u(psi, g)``: the chain of units u..1 turned by the nozzle's actual roll.
+A common roll offset of all psi is invisible to the camera (the nozzle's own error); the
+roll prior fixes that gauge.
 
 Maximum a posteriori by Levenberg-Marquardt with forward-difference Jacobians (a
 handful of parameters and residuals: microseconds per evaluation, batched), warm
@@ -32,11 +36,11 @@ class FitResult:
     Attributes
     ----------
     group_bends_rad : (G,) float, rad
-    rolls_rad : (j,) float, rad, material-frame rolls of segments 1..j
-    bends_rad : (j,) float, rad, total bend of each segment (sum of its groups)
+    rolls_rad : (u,) float, rad, material-frame rolls of units 1..u (u = j without trims)
+    bends_rad : (u,) float, rad, total bend of each unit (sum of its groups)
     group_cov : (G, G) float, rad^2, covariance of ``group_bends_rad``
     distal_mm : (j+1, 3) float, mm, the bent part in the straight wire's frame, row 0
-        the bend point, last row the tip
+        the bend point, then the j joints (a trim adds none), last row the tip
     rms_residual : float, RMS of the normalised camera residuals (1 = as expected)
     iterations : int
     """
@@ -50,59 +54,74 @@ class FitResult:
     iterations: int
 
 
-def _segment_bends(x_groups: np.ndarray, group_segments: np.ndarray, n_groups: int,
-                   n_segments: int) -> np.ndarray:
-    """(P, G) group bends -> (P, j) segment bends using the first ``n_groups`` groups."""
-    out = np.zeros((x_groups.shape[0], n_segments))
+def _unit_bends(x_groups: np.ndarray, group_units: np.ndarray, n_groups: int,
+                n_units: int) -> np.ndarray:
+    """(P, G) group bends -> (P, u) unit bends using the first ``n_groups`` groups."""
+    out = np.zeros((x_groups.shape[0], n_units))
     for gi in range(n_groups):
-        s = int(group_segments[gi])
-        if s < n_segments:
+        s = int(group_units[gi])
+        if s < n_units:
             out[:, s] += x_groups[:, gi]
     return out
 
 
-def fit_bent_part(measurements: list[tuple[Measurement, int]], group_segments: np.ndarray,
+def _joint_rows(joint_units: np.ndarray) -> np.ndarray:
+    """Rows of the chain's points (bend point first) that are joints, tip last."""
+    u = joint_units.size
+    # row r (1..u) of the chain is the distal end of unit u - r
+    return np.array([0] + [r for r in range(1, u + 1) if joint_units[u - r]], dtype=int)
+
+
+def fit_bent_part(measurements: list[tuple[Measurement, int] | tuple[Measurement, int, int]],
+                  group_units: np.ndarray,
                   commanded_rolls_rad: np.ndarray, feeds_mm: np.ndarray, *,
                   roll_sigma_rad: float, x0: np.ndarray | None = None,
-                  max_iterations: int = 30) -> FitResult:
-    """Fit group bends and segment rolls to the camera frames.
+                  max_iterations: int = 30,
+                  joint_units: np.ndarray | None = None) -> FitResult:
+    """Fit group bends and unit rolls to the camera frames.
 
     Parameters
     ----------
-    measurements : list of (Measurement, groups applied when it was taken)
-    group_segments : (G,) int, segment index (0 = segment 1) of each pinch group
-    commanded_rolls_rad : (j,) float, rad, commanded rolls of the bent segments
-    feeds_mm : (j,) float, mm, their lengths
+    measurements : list of (Measurement, groups applied when it was taken[, units
+        applied then]); without the third entry, units = the frame's segments (no trims)
+    group_units : (G,) int, unit index (0 = segment 1) of each pinch group
+    commanded_rolls_rad : (u,) float, rad, commanded rolls of the bent units
+    feeds_mm : (u,) float, mm, their lengths (0 for a trim)
     roll_sigma_rad : float, rad, prior sd of each actual roll around its command
-    x0 : (G + j,) float, optional, start (default: groups at 0.1 rad, commanded rolls)
+    x0 : (G + u,) float, optional, start (default: groups at 0.1 rad, commanded rolls)
     max_iterations : int
+    joint_units : (u,) bool, optional, units that end at a joint (a segment's own unit;
+        False for a trim); default all
 
     Returns
     -------
     FitResult
     """
-    gseg = np.asarray(group_segments, dtype=int)
+    gseg = np.asarray(group_units, dtype=int)
     n_g = gseg.size
     phi = np.asarray(commanded_rolls_rad, dtype=float)
     j = phi.size
     feeds = np.asarray(feeds_mm, dtype=float)
+    joints = (np.ones(j, dtype=bool) if joint_units is None
+              else np.asarray(joint_units, dtype=bool))
+    frames = [(m[0], int(m[1]), int(m[2]) if len(m) > 2 else m[0].segments_bent)
+              for m in measurements]
+    rows = {ut: _joint_rows(joints[:ut])[1:] for ut in {f[2] for f in frames}}
     dim = n_g + j
     x = np.concatenate([np.full(n_g, 0.1), phi]) if x0 is None else np.array(x0, dtype=float)
     sig_r = max(float(roll_sigma_rad), 1e-6)
 
     def residuals(xb: np.ndarray) -> np.ndarray:
         parts = []
-        for meas, n_applied in measurements:
-            jt = meas.segments_bent
-            bends = _segment_bends(xb[:, :n_g], gseg, n_applied, jt)
-            rolls = xb[:, n_g:n_g + jt]
-            pts, _ = chain_with_orientation(rolls, bends, feeds[:jt])
-            lab = np.einsum("bij,bkj->bki", rot_z(-rolls[:, jt - 1]), pts[:, 1:])
+        for meas, n_applied, ut in frames:
+            bends = _unit_bends(xb[:, :n_g], gseg, n_applied, ut)
+            rolls = xb[:, n_g:n_g + ut]
+            pts, _ = chain_with_orientation(rolls, bends, feeds[:ut])
+            lab = np.einsum("bij,bkj->bki", rot_z(-rolls[:, ut - 1]), pts[:, rows[ut]])
             pred = lab[..., list(MODE_AXES[meas.mode])]
             parts.append(((pred - meas.points_mm[None]) / meas.sigma_mm).reshape(xb.shape[0], -1))
         parts.append((xb[:, n_g:] - phi[None]) / sig_r)
         return np.concatenate(parts, axis=1)
-
     def jacobian(xv: np.ndarray, r0: np.ndarray) -> np.ndarray:
         batch = np.repeat(xv[None], dim, axis=0) + _FD_STEP * np.eye(dim)
         return ((residuals(batch) - r0[None]) / _FD_STEP).T
@@ -133,8 +152,9 @@ def fit_bent_part(measurements: list[tuple[Measurement, int]], group_segments: n
     a = jac.T @ jac
     cov = np.linalg.pinv(a + 1e-12 * np.eye(dim))
     rolls = x[n_g:]
-    bends = _segment_bends(x[None, :n_g], gseg, n_g, j)[0]
+    bends = _unit_bends(x[None, :n_g], gseg, n_g, j)[0]
     distal, _ = chain_with_orientation(rolls[None], bends[None], feeds[:j])
+    distal = distal[:, _joint_rows(joints)]
     n_cam = r.size - j
     rms = float(np.sqrt(np.mean(r[:n_cam] ** 2))) if n_cam > 0 else 0.0
     return FitResult(x[:n_g].copy(), rolls.copy(), bends, cov[:n_g, :n_g], distal[0], rms,

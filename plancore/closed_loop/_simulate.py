@@ -11,6 +11,7 @@ Per-target work is a picklable :class:`PairTask` run by the top-level
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zlib
 from dataclasses import dataclass, field
@@ -78,6 +79,9 @@ class PairResult:
     target_mm : (n+1, 3) float, mm
     prior_sd_rad : float, rad, the calibration's sd (half-width of its interval)
     model_name : str, the execution-error model
+    oracle_half_rad : (N,) float, rad, the best estimate possible after n // 2 segments:
+        the posterior mean from the same prior given the exact bend of every full pinch
+        the loop applied by then, with the model's true spread (no camera noise)
     """
 
     label: str
@@ -97,6 +101,7 @@ class PairResult:
     prior_sd_rad: float
     model_name: str = ""
     replan_cpu_s: np.ndarray | None = None
+    oracle_half_rad: np.ndarray | None = None
 
     @property
     def n_wires(self) -> int:
@@ -111,6 +116,13 @@ class PairResult:
         tol = self.prior_sd_rad / 3 if tolerance_rad is None else tolerance_rad
         return float(np.mean(np.abs(self.theta_trace_rad[:, k] - self.true_theta_rad) <= tol))
 
+    def oracle_converged_fraction(self, tolerance_rad: float | None = None) -> float:
+        """The same share for the oracle estimate (:attr:`oracle_half_rad`): the bound."""
+        if self.oracle_half_rad is None:
+            return float("nan")
+        tol = self.prior_sd_rad / 3 if tolerance_rad is None else tolerance_rad
+        return float(np.mean(np.abs(self.oracle_half_rad - self.true_theta_rad) <= tol))
+
     def summary(self) -> dict[str, Any]:
         def stats(e: np.ndarray) -> dict[str, float]:
             return {"min_mm": float(e.min(axis=1).mean()),
@@ -123,6 +135,14 @@ class PairResult:
             "open_3d": stats(self.open_3d), "closed_3d": stats(self.closed_3d),
             "mean_ratio_plane": float(self.closed_plane.mean() / self.open_plane.mean()),
             "converged_half": self.converged_fraction(),
+            "converged_half_oracle": self.oracle_converged_fraction(),
+            "converged_half_95": self.converged_fraction(
+                tolerance_rad=1.96 * self.prior_sd_rad / 3),
+            "converged_half_95_oracle": self.oracle_converged_fraction(
+                tolerance_rad=1.96 * self.prior_sd_rad / 3),
+            "estimate_error_half_rms_deg": math.degrees(float(np.sqrt(np.mean(
+                (self.theta_trace_rad[:, self.theta_trace_rad.shape[1] // 2 - 1]
+                 - self.true_theta_rad) ** 2)))),
             "replan_ms": {"median": 1e3 * float(np.median(self.replan_s)),
                           "p95": 1e3 * float(np.quantile(self.replan_s, 0.95)),
                           "max": 1e3 * float(self.replan_s.max())},
@@ -153,9 +173,14 @@ def run_closed_loop(wire: SimWire, controller: ClosedLoopController, camera_sigm
         controller.start_segment(cmd)
         report = controller.observe(simulate_measurement(wire.lab_points(), camera_sigma_mm,
                                                          camera_mode, rng))
-        while report.extra_pinch:
-            wire.pinch()
-            controller.add_pinch()
+        while report.wants_more:
+            if report.extra_pinch:
+                wire.pinch()
+                controller.add_pinch()
+            else:
+                wire.trim(report.trim_roll_rad, controller.options.trim_theta_rad
+                          / controller.prior_mean)
+                controller.add_trim(report.trim_roll_rad)
             report = controller.observe(simulate_measurement(
                 wire.lab_points(), camera_sigma_mm, camera_mode, rng))
         controller.finish_segment()
@@ -175,9 +200,16 @@ def run_pair_task(task: PairTask) -> PairResult:
     replan: list[float] = []
     replan_cpu: list[float] = []
     ex_o, ex_c = [], []
+    oracle = np.zeros(n_w)
+    prior_sd = task.calibration.theta_std_rad or 0.1 * task.calibration.theta_per_pinch_rad
     for i in range(n_w):
         draws = WireDraws.draw(n, slots, rng)
         cam_rng = np.random.default_rng(rng.integers(0, 2**63 - 1))
+        # trims from a stream of their own: the open-loop draws do not depend on them
+        trim_rng = np.random.default_rng(rng.integers(0, 2**63 - 1))
+        draws = dataclasses.replace(
+            draws, trim_pinch=trim_rng.standard_normal((n, task.options.max_trims)),
+            trim_roll=trim_rng.standard_normal((n, task.options.max_trims)))
         open_wire = SimWire(task.model, task.true_theta_rad, draws)
         shape_o = execute_open_loop(open_wire, task.plan)
         ctrl = ClosedLoopController(target, task.plan, task.calibration, task.limits,
@@ -200,14 +232,32 @@ def run_pair_task(task: PairTask) -> PairResult:
             out["sd"][i, s - 1] = last[s].posterior.theta_sd_rad
             out["sg"][i, s - 1] = last[s].posterior.sigma_mean_rad
         extra[i] = closed_wire.pinches - sum(task.plan.counts)
+        oracle[i] = oracle_estimate(
+            [t for seg, t in closed_wire.full_pinches if seg < n // 2],
+            task.calibration.theta_per_pinch_rad, prior_sd, task.model.pinch_theta_sigma_rad)
         if i < 5:
             ex_o.append(shape_o)
             ex_c.append(shape_c)
-    prior_sd = task.calibration.theta_std_rad or 0.1 * task.calibration.theta_per_pinch_rad
     return PairResult(task.label, out["op"], out["cp"], out["o3"], out["c3"], true, out["th"],
                       out["sd"], out["sg"], np.array(replan), extra, np.array(ex_o),
                       np.array(ex_c), target, prior_sd, task.model.name,
-                      np.array(replan_cpu))
+                      np.array(replan_cpu), oracle)
+
+
+def oracle_estimate(bends_rad: list[float], prior_mean_rad: float, prior_sd_rad: float,
+                    sigma_p_rad: float) -> float:
+    """Posterior mean of the wire's bend per pinch given exact pinch bends, rad.
+
+    The conjugate normal update: prior ``N(prior_mean, prior_sd^2)``, each pinch
+    ``N(theta_w, sigma_p^2)``; with ``sigma_p = 0`` one pinch tells ``theta_w`` exactly.
+    """
+    if not bends_rad:
+        return float(prior_mean_rad)
+    b = np.asarray(bends_rad, dtype=float)
+    if sigma_p_rad <= 0:
+        return float(b.mean())
+    w0, w = 1.0 / prior_sd_rad**2, b.size / sigma_p_rad**2
+    return float((w0 * prior_mean_rad + w * b.mean()) / (w0 + w))
 
 
 def fitted_model(noise: Any, name: str = "fitted") -> ExecutionModel:

@@ -10,8 +10,12 @@ Two models of what goes wrong in open-loop execution (Table I cannot tell them a
   motor by half the wire's backlash against the direction of the last move, so the
   roll error jumps by the whole backlash at every reversal, plus a small random error.
 
+A trim (a pinch at a light level, ``ratio`` of a full one) bends by ``ratio`` times the
+wire's bend per pinch with ``ratio`` times its scatter (scatter proportional to the
+bend), after a roll with an error of its own.
+
 A :class:`SimWire` draws all its randomness up front (per wire, per pinch slot, per
-roll) so that open and closed loop executed on the same draws are paired: the same
+roll, per trim) so that open and closed loop executed on the same draws are paired: the same
 wire, the same pinch-by-pinch scatter, the same roll errors, whatever commands run.
 """
 
@@ -64,18 +68,21 @@ class ExecutionModel:
 
 @dataclass(frozen=True)
 class WireDraws:
-    """Standard normals of one wire: bend, pinch slots, rolls, feeds, backlash."""
+    """Standard normals of one wire: bend, pinch slots, rolls, feeds, backlash, trims."""
 
     wire: float
     pinch: np.ndarray  # (n, slots)
     roll: np.ndarray  # (n,)
     feed: np.ndarray  # (n,)
     backlash: float
+    trim_pinch: np.ndarray | None = None  # (n, trims)
+    trim_roll: np.ndarray | None = None  # (n, trims)
 
     @classmethod
-    def draw(cls, n: int, slots: int, rng: np.random.Generator) -> WireDraws:
+    def draw(cls, n: int, slots: int, rng: np.random.Generator, trims: int = 0) -> WireDraws:
         return cls(float(rng.standard_normal()), rng.standard_normal((n, slots)),
-                   rng.standard_normal(n), rng.standard_normal(n), float(rng.standard_normal()))
+                   rng.standard_normal(n), rng.standard_normal(n), float(rng.standard_normal()),
+                   rng.standard_normal((n, trims)), rng.standard_normal((n, trims)))
 
 
 class SimWire:
@@ -96,26 +103,44 @@ class SimWire:
         self.state = WireProcessState()
         self.segment = -1
         self.slot = 0
+        self.trim_slot = 0
         self.commanded_roll = 0.0
         self.direction = 1.0  # the drive's last move direction (load: positive)
         self.pinches = 0
+        self.full_pinches: list[tuple[int, float]] = []  # (segment index, bend rad)
 
     def feed(self, commanded_mm: float) -> None:
         """Expose the next segment (the first feed exposes segment 1)."""
         self.segment += 1
         self.slot = 0
+        self.trim_slot = 0
         if self.segment >= self.draws.roll.size:
             raise InvalidValueError("sim wire: more segments than drawn")
         f = max(commanded_mm + self.model.feed_sigma_mm * self.draws.feed[self.segment], 0.0)
         self.state.feed(f)
 
-    def roll_to(self, commanded_rad: float) -> None:
+    def roll_to(self, commanded_rad: float, z: float | None = None) -> None:
+        """Roll the nozzle; ``z`` is the standard normal of its error (default: the
+        segment's)."""
         if commanded_rad != self.commanded_roll:
             self.direction = math.copysign(1.0, commanded_rad - self.commanded_roll)
         self.commanded_roll = commanded_rad
+        z = self.draws.roll[self.segment] if z is None else z
         actual = (commanded_rad - 0.5 * self.direction * self.backlash_rad
-                  + self.model.roll_sigma_rad * self.draws.roll[self.segment])
+                  + self.model.roll_sigma_rad * z)
         self.state.roll_to(actual)
+
+    def trim(self, commanded_roll_rad: float, ratio: float) -> None:
+        """Roll to ``commanded_roll_rad`` and pinch once at the light level (``ratio``)."""
+        t = self.trim_slot
+        if self.draws.trim_pinch is None or t >= self.draws.trim_pinch.shape[1]:
+            raise InvalidValueError("sim wire: more trims on a segment than drawn")
+        self.roll_to(commanded_roll_rad, float(self.draws.trim_roll[self.segment, t]))
+        theta = ratio * (self.theta_rad + self.model.pinch_theta_sigma_rad
+                         * self.draws.trim_pinch[self.segment, t])
+        self.trim_slot += 1
+        self.pinches += 1
+        self.state.pinch(theta)
 
     def pinch(self) -> None:
         if self.slot >= self.draws.pinch.shape[1]:
@@ -124,6 +149,7 @@ class SimWire:
             self.segment, self.slot]
         self.slot += 1
         self.pinches += 1
+        self.full_pinches.append((self.segment, theta))
         self.state.pinch(theta)
 
     def lab_points(self) -> np.ndarray:

@@ -262,3 +262,111 @@ def test_controller_refuses_out_of_order_use():
     ctrl.start_segment(ctrl.propose_segment())
     with pytest.raises(ValueError, match="expected the 1 joints"):
         ctrl.observe(Measurement(2, np.zeros((2, 3)), 0.05))
+
+
+# ------------------------------------------------------------------ trims --------
+def test_fit_recovers_a_trim_at_its_own_roll_from_the_process():
+    # the bench's step-by-step process (not the chain formula): segment 1 at roll 0.3,
+    # segment 2 at -0.4 then a trim of 0.03 rad at roll 0.6 on the same joint
+    state = WireProcessState()
+    frames = []
+    state.feed(2.0)
+    state.roll_to(0.3)
+    state.pinch(0.12)
+    frames.append((Measurement(1, state.points[1:].copy(), 0.005), 1, 1))
+    state.feed(2.0)
+    state.roll_to(-0.4)
+    state.pinch(0.10)
+    frames.append((Measurement(2, state.points[1:].copy(), 0.005), 2, 2))
+    state.roll_to(0.6)
+    state.pinch(0.03)
+    frames.append((Measurement(2, state.points[1:].copy(), 0.005), 3, 3))
+    fit = fit_bent_part(frames, np.array([0, 1, 2]), np.array([0.3, -0.4, 0.6]),
+                        np.array([2.0, 2.0, 0.0]), roll_sigma_rad=0.02,
+                        joint_units=np.array([True, True, False]))
+    assert fit.group_bends_rad == pytest.approx([0.12, 0.10, 0.03], abs=1e-5)
+    assert fit.rolls_rad == pytest.approx([0.3, -0.4, 0.6], abs=1e-4)
+    assert fit.distal_mm.shape == (3, 3)  # the trim adds no joint
+    assert fit.distal_mm == pytest.approx(state.in_material_frame(), abs=1e-5)
+
+
+def _trim_run(plan_theta, true_theta, model, seed, trim_deg, shape="C"):
+    cmds = paper_shape(shape)
+    cal = Calibration(plan_theta, theta_std_rad=0.6 * DEG)
+    target = predict_shape(cmds, cal)
+    draws = WireDraws.draw(10, 5, np.random.default_rng(seed), trims=10)
+    opts = ClosedLoopOptions(roll_sigma_rad=2 * DEG, trim_theta_rad=trim_deg * DEG,
+                             max_trims=10)
+    ctrl = ClosedLoopController(target, cmds, cal, HardwareLimits(max_pinches=4), opts)
+    wire = SimWire(model, true_theta, draws)
+    shape_c = run_closed_loop(wire, ctrl, 0.01, "3d", np.random.default_rng(seed + 1))
+    return target, shape_c, ctrl, wire
+
+
+def test_the_last_bend_is_approached_from_below_and_trimmed_to_the_target():
+    # a wire with pinch scatter that bends 10 % more than calibrated: the base segment's
+    # single full pinch cannot be corrected by anything bent after it; with 1 deg trims
+    # the loop bends it in light steps, measured after each, and ends within reach
+    theta = 6.89 * DEG
+    model = ExecutionModel("scatter", pinch_theta_sigma_rad=1.5 * DEG)
+    base_err, trim_err = [], []
+    for seed in range(4):
+        target, shape, _, _ = _trim_run(theta, 1.1 * theta, model, seed, 0.0)
+        base_err.append(np.linalg.norm(shape[1:] - target[1:], axis=1).mean())
+        target, shape, ctrl, _ = _trim_run(theta, 1.1 * theta, model, seed, 1.0)
+        trim_err.append(np.linalg.norm(shape[1:] - target[1:], axis=1).mean())
+        assert ctrl.counts[9] == 0  # the planned full pinch was replaced by trims
+        assert 5 <= sum(1 for s, _ in ctrl.trims if s == 9) <= 10
+        assert trim_err[-1] < base_err[-1]  # paired: the same wire, the same draws
+    assert np.mean(trim_err) < 0.6 * np.mean(base_err)
+
+
+@given(st.integers(0, 10_000))
+def test_a_trim_never_takes_bend_back(seed):
+    rng = np.random.default_rng(seed)
+    model = ExecutionModel("noisy", pinch_theta_sigma_rad=2 * DEG,
+                           roll_sigma_rad=float(rng.uniform(1, 20)) * DEG)
+    cmds = paper_shape("S")
+    cal = Calibration(6.89 * DEG, theta_std_rad=0.6 * DEG)
+    ctrl = ClosedLoopController(predict_shape(cmds, cal), cmds, cal,
+                                HardwareLimits(max_pinches=4, roll_step_rad=0.1 * DEG),
+                                ClosedLoopOptions(trim_theta_rad=1.5 * DEG))
+    wire = SimWire(model, 7.26 * DEG, WireDraws.draw(10, 5, rng, trims=7))
+    trims = 0
+    while not ctrl.done:
+        cmd = ctrl.propose_segment()
+        wire.feed(cmd.feed_mm)
+        wire.roll_to(cmd.roll_rad)
+        for _ in range(cmd.count):
+            wire.pinch()
+        ctrl.start_segment(cmd)
+        rep = ctrl.observe(simulate_measurement(wire.lab_points(), 0.05, "3d", rng))
+        while rep.wants_more:
+            if rep.trim_roll_rad is not None:
+                # the segment's bend so far, from the fit the decision was made on:
+                # the small-angle sum of its units' bend vectors
+                units = list(range(ctrl.active_unit, len(ctrl.unit_rolls)))
+                b, r = ctrl.fit.bends_rad[units], ctrl.fit.rolls_rad[units]
+                v = np.array([np.sum(b * np.cos(r)), np.sum(b * np.sin(r))])
+                if np.hypot(*v) > 1e-6:
+                    u = np.array([math.cos(rep.trim_roll_rad), math.sin(rep.trim_roll_rad)])
+                    assert u @ v >= -1e-9 * np.hypot(*v)  # never against the bend
+                wire.trim(rep.trim_roll_rad, 1.5 / 6.89)
+                ctrl.add_trim(rep.trim_roll_rad)
+                trims += 1
+            else:
+                wire.pinch()
+                ctrl.add_pinch()
+            rep = ctrl.observe(simulate_measurement(wire.lab_points(), 0.05, "3d", rng))
+        ctrl.finish_segment()
+    assert trims > 0
+
+
+def test_trims_are_refused_when_off():
+    cmds = CommandSequence.uniform(np.zeros(3), [1, 1, 1], 2.0)
+    ctrl = ClosedLoopController(predict_shape(cmds, Calibration(0.12)), cmds,
+                                Calibration(0.12), HardwareLimits())
+    ctrl.start_segment(ctrl.propose_segment())
+    ctrl.observe(Measurement(1, np.array([[0.0, -0.24, 1.98]]), 0.05))
+    with pytest.raises(ValueError, match="trims are off"):
+        ctrl.add_trim(0.0)

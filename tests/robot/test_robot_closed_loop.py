@@ -68,6 +68,11 @@ def test_closed_loop_job_survives_cuts_and_a_host_crash(build, tmp_path):
     pinch_slots = [s.id for s in job.steps.decided.values()
                    if s.id.pinch > 0 and any(mv.axis == "X" for mv in s.moves)]
     assert applied == sorted(pinch_slots, key=lambda sid: (sid.segment, sid.pinch))
+    # the last bent segment was finished by trims at the profile's light level, each
+    # once, through the cuts too
+    m = prog.profile.hardware_limits().max_pinches
+    trims = [p for p in hw.pinches if p.job == wire_job and p.step_id.pinch > m]
+    assert trims and all(p.beta_deg == prog.profile.trim_pinch_level.beta_deg for p in trims)
     # the loop learnt the wire and shaped it closer than the plan would have
     assert job.ctrl.posterior.theta_mean_rad == pytest.approx(hw.wire.wire_theta_rad,
                                                               abs=math.radians(0.4))
