@@ -68,8 +68,16 @@ def plot_estimate_convergence(results: Sequence[PairResult], path: str | Path, *
         ax.axhline(tol, color="grey", lw=0.8, ls="--")
         ax.axhline(-tol, color="grey", lw=0.8, ls="--", label="calibration half-width / 3")
         ax.axvline(err.shape[1] // 2, color="grey", lw=0.6)
+        bound = ""
+        if r.oracle_half_rad is not None:
+            o_lo, o_hi = np.quantile(np.degrees(r.oracle_half_rad - r.true_theta_rad),
+                                     [0.05, 0.95])
+            ax.errorbar([err.shape[1] // 2 + 0.15], [0.5 * (o_lo + o_hi)],
+                        yerr=[[0.5 * (o_hi - o_lo)]], color="tab:purple", capsize=3, lw=1.2,
+                        label="bound: exact pinch bends, 5-95 %")
+            bound = f" (bound {100 * r.oracle_converged_fraction():.0f} %)"
         ax.set_title(f"{r.label}: within tolerance at n/2 in "
-                     f"{100 * r.converged_fraction():.0f} %", fontsize=9)
+                     f"{100 * r.converged_fraction():.0f} %{bound}", fontsize=9)
         ax.set_xlabel("segments bent")
         ax.set_ylabel("estimate - true bend per pinch [deg]")
         ax.legend(fontsize=7)

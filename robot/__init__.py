@@ -19,6 +19,7 @@ The protocol is specified in ``docs/protocol.md``.
 
 from ._auth import AuthError, load_secret
 from ._clock import Clock, ManualClock, SystemClock
+from ._closed_loop import ClosedLoopJob, closed_loop_options, send_closed_loop
 from ._compiler import Move, Program, Step, StepId, compile_plan, plan_rolls, wrap_angle
 from ._errors import (
     EmergencyStopError,
@@ -86,6 +87,7 @@ __all__ = [
     "BendTable",
     "CheckedPlan",
     "Clock",
+    "ClosedLoopJob",
     "ConnectionLostError",
     "EmergencyStopError",
     "ExportFormat",
@@ -130,6 +132,7 @@ __all__ = [
     "VirtualBenchHardware",
     "VirtualFirmware",
     "check_plan",
+    "closed_loop_options",
     "clear_hupcl",
     "compile_plan",
     "crc16",
@@ -149,6 +152,7 @@ __all__ = [
     "plan_schema",
     "read_plan",
     "run_schedule",
+    "send_closed_loop",
     "send_program",
     "serve_pty",
     "serve_tcp",

@@ -43,6 +43,7 @@ from ._compiler import (
 )
 from ._errors import JournalError
 from ._journal import Journal
+from ._profile import RobotProfile
 from ._sender import SendReport, send_program
 
 
@@ -78,6 +79,21 @@ class ClosedLoopProgram(Program):
         return self.closed_loop_identity
 
 
+def closed_loop_options(profile: RobotProfile, plan_theta_rad: float,
+                        options: ClosedLoopOptions | None = None) -> ClosedLoopOptions:
+    """The loop's options with the trim level of ``profile`` (none: trims off).
+
+    The trim's bend is the profile's trim level on the plan's scale: the level's
+    calibrated share of a full pinch times the plan's bend per pinch (rad).
+    """
+    level = profile.trim_pinch_level
+    theta = 0.0
+    if level is not None:
+        theta = (level.calibration.theta_per_pinch_rad * float(plan_theta_rad)
+                 / profile.default_pinch_level.calibration.theta_per_pinch_rad)
+    return dataclasses.replace(options or ClosedLoopOptions(), trim_theta_rad=theta)
+
+
 def slot_layout(n: int, max_pinches: int, trims: int = 0) -> list[StepId]:
     """Step ids of a closed-loop job: n segments, M pinch and T trim slots each."""
     ids = [StepId(1, 0)]
@@ -111,12 +127,9 @@ class ClosedLoopJob:
         plan = program.plan
         # trims come from the profile: its light level, or none
         self.trim_level = self.profile.trim_pinch_level
-        trim_theta = (0.0 if self.trim_level is None
-                      else self.trim_level.calibration.theta_per_pinch_rad
-                      * plan.calibration.theta_per_pinch_rad
-                      / self.profile.default_pinch_level.calibration.theta_per_pinch_rad)
-        self.options = dataclasses.replace(options or ClosedLoopOptions(),
-                                           trim_theta_rad=trim_theta)
+        self.options = closed_loop_options(self.profile, plan.calibration.theta_per_pinch_rad,
+                                           options)
+        trim_theta = self.options.trim_theta_rad
         self.limits = self.profile.hardware_limits()
         self.ctrl = ClosedLoopController(target_mm, plan.commands, plan.calibration,
                                          self.limits, self.options)

@@ -102,7 +102,7 @@ def format_table(results: Sequence[PairResult], model: str) -> str:
     """Table I style, open and closed loop side by side (camera plane, mm)."""
     head = (f"{'target':<20} {'open min-max':>13} {'open mean':>9}  {'closed min-max':>14} "
             f"{'closed mean':>11} {'ratio':>6} {'3D open/closed':>15} {'conv.':>6} "
-            f"{'dpinch':>6}")
+            f"{'dpinch':>6} {'trims':>6}")
     lines = [f"model: {model}", head, "-" * len(head)]
     for r in results:
         s = r.summary()
@@ -112,7 +112,7 @@ def format_table(results: Sequence[PairResult], model: str) -> str:
             f"{c['min_mm']:6.2f}-{c['max_mm']:<7.2f} {c['mean_mm']:11.3f} "
             f"{s['mean_ratio_plane']:6.2f} {s['open_3d']['mean_mm']:7.3f}/"
             f"{s['closed_3d']['mean_mm']:<7.3f} {100 * s['converged_half']:5.0f}% "
-            f"{s['extra_pinches_per_wire']:+6.2f}")
+            f"{s['extra_pinches_per_wire']:+6.2f} {s['trims_per_wire']:6.2f}")
     paper = [r for r in results if r.label in TABLE_SHAPES]
     if paper:
         om = np.mean([r.open_plane.mean() for r in paper])
@@ -145,6 +145,9 @@ def summary(results: Sequence[PairResult], models: Sequence[ExecutionModel]) -> 
                     r.closed_plane.max(axis=1).mean() < r.open_plane.max(axis=1).mean()
                     for r in paper),
                 "converged_half_min": min(r.converged_fraction() for r in paper),
+                "converged_half": {r.label: r.converged_fraction() for r in paper},
+                "converged_half_oracle": {r.label: r.oracle_converged_fraction()
+                                          for r in paper},
             }
         out["models"][m.name] = entry
     out["replan_ms"] = {"median": 1e3 * float(np.median(replan)),
@@ -159,22 +162,34 @@ def summary(results: Sequence[PairResult], models: Sequence[ExecutionModel]) -> 
 def run_bench(*, profile: Any, calibration: Calibration, limits: HardwareLimits,
               n_wires: int, camera_sigma_mm: float, camera_mode: str, out: Path,
               anatomy: bool = True, shapes: Sequence[str] = TABLE_SHAPES, seed: int = 0,
-              map_fn: MapFn = map, progress: Callable[[int], Any] | None = None,
+              trims: bool = True, map_fn: MapFn = map,
+              progress: Callable[[int], Any] | None = None,
               total: Callable[[int], Any] | None = None) -> dict[str, Any]:
-    """The whole closed-loop benchmark: tables, JSON-ready result and figures."""
+    """The whole closed-loop benchmark: tables, JSON-ready result and figures.
+
+    ``trims``: the loop trims with the profile's light pinch level (when it has one);
+    False = full corrective pinches only.
+    """
     import json
 
     from plancore.closed_loop_plots import plot_error_along_wire, plot_estimate_convergence
     from plancore.fileio import write_atomic
+    from robot import closed_loop_options
 
     models = execution_models(seed=seed)
-    options = ClosedLoopOptions()
+    base = ClosedLoopOptions(max_trims=ClosedLoopOptions().max_trims if trims else 0)
+
+    def options_for(theta_rad: float) -> ClosedLoopOptions:
+        return closed_loop_options(profile, theta_rad, base) if trims else base
+
+    options = options_for(PAPER_THETA_RAD)
     tasks = paper_tasks(models, limits, n_wires=n_wires, entropy=seed,
                         camera_sigma_mm=camera_sigma_mm, camera_mode=camera_mode,
                         options=options, shapes=shapes)
     if anatomy:
         tasks += anatomy_tasks(models, profile, calibration, limits, n_wires=n_wires,
-                               entropy=seed, camera_sigma_mm=camera_sigma_mm, options=options)
+                               entropy=seed, camera_sigma_mm=camera_sigma_mm,
+                               options=options_for(calibration.theta_per_pinch_rad))
     if total is not None:
         total(len(tasks))
     results = run(tasks, map_fn=map_fn, progress=progress)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +22,7 @@ import numpy as np
 
 from ..paper_validation._camera import joint_errors
 from ..types import Calibration, CommandSequence, HardwareLimits
-from ._controller import ClosedLoopController, ClosedLoopOptions
+from ._controller import ClosedLoopController, ClosedLoopOptions, CycleReport
 from ._measurement import simulate_measurement
 from ._wiresim import ExecutionModel, SimWire, WireDraws, execute_open_loop
 
@@ -74,7 +75,8 @@ class PairResult:
     sigma_trace_rad : (N, n) float, rad, posterior mean of the spread after each segment
     replan_s : (M,) float, s, wall time of every re-plan (M = frames)
     replan_cpu_s : (M,) float, s, its process CPU time
-    extra_pinches : (N,) int, corrective pinches per wire
+    extra_pinches : (N,) int, full pinches per wire beyond the plan's (negative: fewer)
+    trims : (N,) int, trims per wire
     examples_open, examples_closed : (k, n+1, 3) float, mm, a few finished wires
     target_mm : (n+1, 3) float, mm
     prior_sd_rad : float, rad, the calibration's sd (half-width of its interval)
@@ -102,6 +104,7 @@ class PairResult:
     model_name: str = ""
     replan_cpu_s: np.ndarray | None = None
     oracle_half_rad: np.ndarray | None = None
+    trims: np.ndarray | None = None
 
     @property
     def n_wires(self) -> int:
@@ -150,6 +153,7 @@ class PairResult:
                               "p95": 1e3 * float(np.quantile(self.replan_cpu_s, 0.95)),
                               "max": 1e3 * float(self.replan_cpu_s.max())},
             "extra_pinches_per_wire": float(self.extra_pinches.mean()),
+            "trims_per_wire": 0.0 if self.trims is None else float(self.trims.mean()),
             "per_joint_mean_mm": {"open_plane": self.open_plane.mean(axis=0).tolist(),
                                   "closed_plane": self.closed_plane.mean(axis=0).tolist()},
         }
@@ -162,8 +166,13 @@ def task_seed(entropy: int, label: str, model: str) -> np.random.SeedSequence:
 
 
 def run_closed_loop(wire: SimWire, controller: ClosedLoopController, camera_sigma_mm: float,
-                    camera_mode: str, rng: np.random.Generator) -> np.ndarray:
-    """Shape ``wire`` under ``controller``: the finished shape (n+1, 3), material frame."""
+                    camera_mode: str, rng: np.random.Generator,
+                    on_report: Callable[[CycleReport], None] | None = None) -> np.ndarray:
+    """Shape ``wire`` under ``controller``: the finished shape (n+1, 3), material frame.
+
+    ``on_report`` sees every cycle's report before the robot acts on it (the
+    controller's state is then the one the decision was made on).
+    """
     while not controller.done:
         cmd = controller.propose_segment()
         wire.feed(cmd.feed_mm)
@@ -173,6 +182,8 @@ def run_closed_loop(wire: SimWire, controller: ClosedLoopController, camera_sigm
         controller.start_segment(cmd)
         report = controller.observe(simulate_measurement(wire.lab_points(), camera_sigma_mm,
                                                          camera_mode, rng))
+        if on_report is not None:
+            on_report(report)
         while report.wants_more:
             if report.extra_pinch:
                 wire.pinch()
@@ -183,6 +194,8 @@ def run_closed_loop(wire: SimWire, controller: ClosedLoopController, camera_sigm
                 controller.add_trim(report.trim_roll_rad)
             report = controller.observe(simulate_measurement(
                 wire.lab_points(), camera_sigma_mm, camera_mode, rng))
+            if on_report is not None:
+                on_report(report)
         controller.finish_segment()
     return wire.shape()
 
@@ -201,6 +214,7 @@ def run_pair_task(task: PairTask) -> PairResult:
     replan_cpu: list[float] = []
     ex_o, ex_c = [], []
     oracle = np.zeros(n_w)
+    n_trims = np.zeros(n_w, dtype=int)
     prior_sd = task.calibration.theta_std_rad or 0.1 * task.calibration.theta_per_pinch_rad
     for i in range(n_w):
         draws = WireDraws.draw(n, slots, rng)
@@ -231,7 +245,8 @@ def run_pair_task(task: PairTask) -> PairResult:
             out["th"][i, s - 1] = last[s].posterior.theta_mean_rad
             out["sd"][i, s - 1] = last[s].posterior.theta_sd_rad
             out["sg"][i, s - 1] = last[s].posterior.sigma_mean_rad
-        extra[i] = closed_wire.pinches - sum(task.plan.counts)
+        n_trims[i] = len(ctrl.trims)
+        extra[i] = closed_wire.pinches - n_trims[i] - sum(task.plan.counts)
         oracle[i] = oracle_estimate(
             [t for seg, t in closed_wire.full_pinches if seg < n // 2],
             task.calibration.theta_per_pinch_rad, prior_sd, task.model.pinch_theta_sigma_rad)
@@ -241,7 +256,7 @@ def run_pair_task(task: PairTask) -> PairResult:
     return PairResult(task.label, out["op"], out["cp"], out["o3"], out["c3"], true, out["th"],
                       out["sd"], out["sg"], np.array(replan), extra, np.array(ex_o),
                       np.array(ex_c), target, prior_sd, task.model.name,
-                      np.array(replan_cpu), oracle)
+                      np.array(replan_cpu), oracle, n_trims)
 
 
 def oracle_estimate(bends_rad: list[float], prior_mean_rad: float, prior_sd_rad: float,

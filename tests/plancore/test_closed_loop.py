@@ -332,34 +332,23 @@ def test_a_trim_never_takes_bend_back(seed):
                                 HardwareLimits(max_pinches=4, roll_step_rad=0.1 * DEG),
                                 ClosedLoopOptions(trim_theta_rad=1.5 * DEG))
     wire = SimWire(model, 7.26 * DEG, WireDraws.draw(10, 5, rng, trims=7))
-    trims = 0
-    while not ctrl.done:
-        cmd = ctrl.propose_segment()
-        wire.feed(cmd.feed_mm)
-        wire.roll_to(cmd.roll_rad)
-        for _ in range(cmd.count):
-            wire.pinch()
-        ctrl.start_segment(cmd)
-        rep = ctrl.observe(simulate_measurement(wire.lab_points(), 0.05, "3d", rng))
-        while rep.wants_more:
-            if rep.trim_roll_rad is not None:
-                # the segment's bend so far, from the fit the decision was made on:
-                # the small-angle sum of its units' bend vectors
-                units = list(range(ctrl.active_unit, len(ctrl.unit_rolls)))
-                b, r = ctrl.fit.bends_rad[units], ctrl.fit.rolls_rad[units]
-                v = np.array([np.sum(b * np.cos(r)), np.sum(b * np.sin(r))])
-                if np.hypot(*v) > 1e-6:
-                    u = np.array([math.cos(rep.trim_roll_rad), math.sin(rep.trim_roll_rad)])
-                    assert u @ v >= -1e-9 * np.hypot(*v)  # never against the bend
-                wire.trim(rep.trim_roll_rad, 1.5 / 6.89)
-                ctrl.add_trim(rep.trim_roll_rad)
-                trims += 1
-            else:
-                wire.pinch()
-                ctrl.add_pinch()
-            rep = ctrl.observe(simulate_measurement(wire.lab_points(), 0.05, "3d", rng))
-        ctrl.finish_segment()
-    assert trims > 0
+    trims = []
+
+    def check(rep):
+        if rep.trim_roll_rad is None:
+            return
+        # the segment's bend so far, from the fit the decision was made on: the
+        # small-angle sum of its units' bend vectors
+        units = list(range(ctrl.active_unit, len(ctrl.unit_rolls)))
+        b, r = ctrl.fit.bends_rad[units], ctrl.fit.rolls_rad[units]
+        v = np.array([np.sum(b * np.cos(r)), np.sum(b * np.sin(r))])
+        if np.hypot(*v) > 1e-6:
+            u = np.array([math.cos(rep.trim_roll_rad), math.sin(rep.trim_roll_rad)])
+            assert u @ v >= -1e-9 * np.hypot(*v)  # never against the bend
+        trims.append(rep.trim_roll_rad)
+
+    run_closed_loop(wire, ctrl, 0.05, "3d", rng, on_report=check)
+    assert trims and len(trims) == len(ctrl.trims)
 
 
 def test_trims_are_refused_when_off():

@@ -83,6 +83,9 @@ def test_identity_ignores_comments_but_not_values(profile):
     ("chord_mm = 18.7", "chord_mm = 18.7\ntheta_per_pinch_deg = 7.0", "not both"),
     ("chord_mm = 18.7", "chord_mm = 25.0", "chord"),
     ("max_pinches = 4", "max_pinches = 0", "max_pinches"),
+    ("trim_pinch_level = 1", "trim_pinch_level = 0", "must bend less than the default"),
+    ("trim_pinch_level = 1", "trim_pinch_level = 2", "trim_pinch_level 2 does not exist"),
+    ("theta_per_pinch_deg = 1.5", "theta_per_pinch_deg = 9.0", "must bend less"),
 ])
 def test_invalid_profiles_are_refused_with_the_key_named(old, new, message):
     with pytest.raises(ProfileError, match=message):
@@ -106,3 +109,38 @@ def test_direct_theta_pinch_level():
                                      "theta_per_pinch_deg = 6.89")
     p = parse_profile(text)
     assert p.calibration().theta_per_pinch_deg == pytest.approx(6.89, rel=1e-12)
+
+
+def test_trim_level_is_a_light_calibrated_level(profile):
+    trim = profile.trim_pinch_level
+    assert trim is not None and trim.beta_deg == 95.0
+    assert trim.calibration.theta_per_pinch_deg == pytest.approx(1.5, rel=1e-12)
+    assert trim.beta_deg not in (profile.default_pinch_level.beta_deg,)
+    no_trim = parse_profile(_edit("trim_pinch_level = 1 ", "# no trim level "))
+    assert no_trim.trim_pinch_level is None
+
+
+def test_the_virtual_bench_bends_a_light_level_by_its_share():
+    import numpy as np
+
+    from plancore.execution import ExecutionNoise
+    from robot import Move, StepId, VirtualBenchHardware
+
+    profile = parse_profile(default_profile_text())
+    sid = StepId(1, 4, 1)
+    for sigma in (0.0, math.radians(2.0)):
+        hw = VirtualBenchHardware(profile, ExecutionNoise(pinch_theta_sigma_rad=sigma),
+                                  np.random.default_rng(5))
+        ref = np.random.default_rng(5)
+        hw.load_wire("job")
+        wire_theta = hw.wire.wire_theta_rad
+        s = profile.settings
+        for mv in (Move("S", s["stabilizer"]["closed_deg"]), Move("J", 95.0),
+                   Move("X", profile.pinch_stroke_steps)):
+            hw.apply(mv, 0, sid)
+        share = 1.5 / profile.calibration().theta_per_pinch_deg
+        # the same standard normal as the bench's generator draws, scaled by the share
+        ref.standard_normal()  # the wire's own draw (wire sigma 0 here)
+        expected = share * (wire_theta + sigma * ref.standard_normal())
+        assert hw.pinches[-1].theta_rad == pytest.approx(expected, rel=1e-12)
+        assert hw.pinches[-1].beta_deg == 95.0

@@ -219,7 +219,9 @@ def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log)
             f"{rep.pinches_on_segment} pinch(es); wire {e['theta_mean_deg']:.3f} +/- "
             f"{e['theta_sd_deg']:.3f} deg/pinch, spread {e['sigma_p_mean_deg']:.2f} deg; "
             f"predicted RMS {rep.predicted_rms_mm:.3f} mm; re-plan "
-            f"{1e3 * rep.replan_time_s:.0f} ms" + ("; one more pinch" if rep.extra_pinch else ""))
+            f"{1e3 * rep.replan_time_s:.0f} ms" + ("; one more pinch" if rep.extra_pinch else "")
+            + ("" if rep.trim_roll_rad is None
+               else f"; trim at roll {math.degrees(rep.trim_roll_rad):.1f} deg"))
 
     rep, job = send_closed_loop(
         program, target, camera, lambda: open_port(args.port, args.baud), journal,
@@ -228,7 +230,8 @@ def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log)
         on_report=report)
     done = job.ctrl.executed()
     print(f"done (closed loop): job {rep.job}, {sum(done.counts)} pinches "
-          f"(plan {sum(program.plan.commands.counts)}), {rep.reconnects} reconnect(s); "
+          f"(plan {sum(program.plan.commands.counts)}) and {len(job.ctrl.trims)} trim(s), "
+          f"{rep.reconnects} reconnect(s); "
           f"wire {math.degrees(job.ctrl.theta_rad):.3f} deg per pinch; counts "
           f"{list(done.counts)}; journal {journal}.closed-loop.jsonl")
     return 0
