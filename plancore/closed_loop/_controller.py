@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,6 +73,8 @@ class ClosedLoopOptions:
     trim_last_bend : bend the last segment the plan bends one full pinch short and
         complete it with trims, when ``max_trims`` trims reach 1.2 full pinches (nothing
         after it can correct it; see :meth:`ClosedLoopController._approach_from_below`)
+    trim_every_segment : trims may correct any bent segment (False: only the one
+        approached from below)
     """
 
     roll_sigma_rad: float = math.radians(5.0)
@@ -84,6 +87,7 @@ class ClosedLoopOptions:
     trim_theta_rad: float = 0.0
     max_trims: int = 7
     trim_last_bend: bool = True
+    trim_every_segment: bool = True
     trim_window_rad: float = math.radians(90.0)
 
     def __post_init__(self) -> None:
@@ -104,6 +108,7 @@ class ClosedLoopOptions:
                 "terminal_variance": self.terminal_variance,
                 "trim_theta_deg": math.degrees(self.trim_theta_rad),
                 "max_trims": self.max_trims, "trim_last_bend": self.trim_last_bend,
+                "trim_every_segment": self.trim_every_segment,
                 "trim_window_deg": math.degrees(self.trim_window_rad)}
 
 
@@ -368,7 +373,9 @@ class ClosedLoopController:
             if plan_b.expected_mm2 + var_b < best:
                 extra, best = True, plan_b.expected_mm2 + var_b
         if self._may_trim():
-            roll, cost = self._best_trim(fit.distal_mm, self.bend_direction_rad(), plan_a)
+            held = self._replan(fit.distal_mm, evaluate_only=True)
+            roll, cost = self._best_trim(fit.distal_mm, self.bend_direction_rad(),
+                                         (plan_a, held))
             if cost < best:
                 extra, trim_roll, best = False, roll, cost
         chosen = plan_a
@@ -420,9 +427,9 @@ class ClosedLoopController:
                 and fit.bends_rad[self.active_unit] < planned * self.theta_rad)
 
     def _may_trim(self) -> bool:
-        return (self.options.trim_theta_rad > 0
-                and (int(self.counts[self.k]) > 0 or self.from_below)
-                and self.trims_on_active < self.options.max_trims)
+        o = self.options
+        where = self.from_below or (o.trim_every_segment and int(self.counts[self.k]) > 0)
+        return o.trim_theta_rad > 0 and where and self.trims_on_active < o.max_trims
 
     def bend_direction_rad(self) -> float:
         """Roll of the active segment's bend so far (fitted), rad.
@@ -442,12 +449,14 @@ class ClosedLoopController:
         return float(math.atan2(v[1], v[0]))
 
     def _best_trim(self, distal: np.ndarray, reference_roll: float,
-                   plan: ReplanResult) -> tuple[float, float]:
+                   plans: Sequence[ReplanResult]) -> tuple[float, float]:
         """Best trim roll and its expected squared error (mm^2, sum over the joints).
 
-        The segments still to bend keep ``plan`` (not re-optimised for the trim: a
-        conservative estimate of what the trim gains); the trim is charged its own
-        variance (bend scatter and roll scatter) and the plan's future variance.
+        The segments still to bend keep one of ``plans`` (the re-plan for the segment
+        as it is, or the plan in force, which counts on the segment's planned bend: what
+        a segment approached from below needs); not re-optimised for the trim, a
+        conservative estimate of what it gains. The trim is charged its own variance
+        (bend scatter and roll scatter) and the plan's future variance.
         """
         j = self.k + 1
         w = self.options.trim_window_rad
@@ -466,21 +475,25 @@ class ClosedLoopController:
         cand = np.stack([pinch_once(distal, r, theta_t) for r in rolls])
         d_theta = np.stack([pinch_once(distal, r, theta_t + h) for r in rolls])
         d_roll = np.stack([pinch_once(distal, r + h, theta_t) for r in rolls])
-        pr = np.repeat(plan.rolls_rad[None], b, axis=0)
-        pb = np.repeat((plan.counts * self.theta_rad)[None], b, axis=0)
         feeds = self.feeds[j:]
-        p0 = compose(pr, pb, feeds, cand)[:, 1:]
-        pt = compose(pr, pb, feeds, d_theta)[:, 1:]
-        pp = compose(pr, pb, feeds, d_roll)[:, 1:]
-        err = np.sum((p0 - self.target[None, 1:]) ** 2, axis=(1, 2))
-        var = (sig_t ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
-               + sig_r ** 2 * np.sum(((pp - p0) / h) ** 2, axis=(1, 2)))
-        future = plan.expected_mm2 - plan.cost_mm2
-        total = err + var + future
-        i = int(np.argmin(total))
-        return float(rolls[i]), float(total[i])
+        best_roll, best = float(reference_roll), math.inf
+        for plan in plans:
+            pr = np.repeat(plan.rolls_rad[None], b, axis=0)
+            pb = np.repeat((plan.counts * self.theta_rad)[None], b, axis=0)
+            p0 = compose(pr, pb, feeds, cand)[:, 1:]
+            pt = compose(pr, pb, feeds, d_theta)[:, 1:]
+            pp = compose(pr, pb, feeds, d_roll)[:, 1:]
+            err = np.sum((p0 - self.target[None, 1:]) ** 2, axis=(1, 2))
+            var = (sig_t ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
+                   + sig_r ** 2 * np.sum(((pp - p0) / h) ** 2, axis=(1, 2)))
+            total = err + var + (plan.expected_mm2 - plan.cost_mm2)
+            i = int(np.argmin(total))
+            if total[i] < best:
+                best_roll, best = float(rolls[i]), float(total[i])
+        return best_roll, best
 
-    def _replan(self, distal: np.ndarray) -> ReplanResult:
+    def _replan(self, distal: np.ndarray, *, evaluate_only: bool = False) -> ReplanResult:
+        """Re-plan the segments still to bend (``evaluate_only``: score the plan in force)."""
         j = self.k + 1
         w = math.sqrt(self.options.variance_weight)
         last = self.options.terminal_variance and self.options.variance_weight == 0
@@ -491,8 +504,9 @@ class ClosedLoopController:
             theta_rad=self.theta_rad, max_pinches=self.limits.max_pinches,
             sigma_p_rad=w * self.posterior.sigma_mean_rad,
             sigma_r_rad=w * self.options.roll_sigma_rad,
-            roll_step_rad=self.limits.roll_step_rad, lm_iterations=self.options.lm_iterations,
-            max_rounds=self.options.count_rounds, last_only=last)
+            roll_step_rad=self.limits.roll_step_rad,
+            lm_iterations=0 if evaluate_only else self.options.lm_iterations,
+            max_rounds=0 if evaluate_only else self.options.count_rounds, last_only=last)
 
     def _extra_pinch_variance(self, plan: ReplanResult, distal: np.ndarray,
                               roll: float) -> float:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -46,3 +47,22 @@ def test_bad_options_exit_2(capsys):
 @pytest.mark.parametrize("flag", ["--jobs", "--seeds", "--wires"])
 def test_counts_must_be_positive(flag, capsys):
     assert main(["bench", flag, "0"]) == 2
+
+
+def test_closed_loop_bench_prints_both_tables_and_writes_json(tmp_path, capsys):
+    out = tmp_path / "cl"
+    assert main(["bench", "--closed-loop", "--shapes", "C", "--wires", "3", "--no-anatomy",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "model: fitted (Table I)" in text and "model: bias-backlash" in text
+    assert "re-plan time: median" in text
+    doc = json.loads((out / "closed_loop.json").read_text(encoding="utf-8"))
+    assert doc["options"]["trim_theta_deg"] > 0  # the shipped profile's trim level
+    for name, entry in doc["models"].items():
+        (row,) = entry["targets"]
+        assert row["label"] == "C" and row["n_wires"] == 3
+        # paired wires: the loop shapes the C tip closer than open loop under either model
+        assert row["closed_plane"]["mean_mm"] < row["open_plane"]["mean_mm"], name
+        assert 0 <= row["converged_half"] <= 1 and 0 <= row["converged_half_oracle"] <= 1
+    for path in doc["figures"].values():
+        assert Path(path).parent == out and Path(path).stat().st_size > 10_000

@@ -58,6 +58,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="closed loop: camera noise per point and axis (default 0.05 mm)")
     p.add_argument("--camera-mode", choices=("3d", "plane"), default="3d",
                    help="closed loop: camera of the paper shapes (default 3d)")
+    p.add_argument("--no-anatomy", dest="anatomy", action="store_false",
+                   help="closed loop: the paper's shapes only (no phantom targets)")
     p.add_argument("--no-trims", dest="trims", action="store_false",
                    help="closed loop: full corrective pinches only, no trims at the "
                         "profile's light pinch level")
@@ -179,7 +181,8 @@ def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limit
         result = closed_loop_bench.run_bench(
             profile=profile, calibration=calibration, limits=limits, n_wires=args.wires,
             camera_sigma_mm=args.camera_sigma, camera_mode=args.camera_mode, out=args.out,
-            shapes=shapes, trims=args.trims, map_fn=map_fn, progress=bar.update,
+            shapes=shapes, trims=args.trims, anatomy=args.anatomy, map_fn=map_fn,
+            progress=bar.update,
             total=total)
     if args.json:
         print(json.dumps(result, indent=2, default=float))
