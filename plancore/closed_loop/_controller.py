@@ -450,13 +450,16 @@ class ClosedLoopController:
 
     def _best_trim(self, distal: np.ndarray, reference_roll: float,
                    plans: Sequence[ReplanResult]) -> tuple[float, float]:
-        """Best trim roll and its expected squared error (mm^2, sum over the joints).
+        """Best next trim roll and its expected squared error (mm^2, sum over the joints).
 
-        The segments still to bend keep one of ``plans`` (the re-plan for the segment
-        as it is, or the plan in force, which counts on the segment's planned bend: what
-        a segment approached from below needs); not re-optimised for the trim, a
-        conservative estimate of what it gains. The trim is charged its own variance
-        (bend scatter and roll scatter) and the plan's future variance.
+        Looks ahead: a candidate is ``m`` trims at one roll (m = 1 .. the trims left on
+        this segment; trims at one roll add up to one bend of ``m`` trims), so a segment
+        approached from below sees the bend its trims will complete, not one trim's
+        worth. The segments still to bend keep one of ``plans`` (the re-plan for the
+        segment as it is, or the plan in force), not re-optimised for the trims: a
+        conservative estimate of what they gain. Each trim is charged its own variance
+        (bend scatter and roll scatter, independent from trim to trim) and the plan's
+        future variance. The robot applies one trim; the next frame decides again.
         """
         j = self.k + 1
         w = self.options.trim_window_rad
@@ -471,10 +474,16 @@ class ClosedLoopController:
         sig_t = self.posterior.sigma_mean_rad * theta_t / max(self.theta_rad, 1e-9)
         sig_r = self.options.roll_sigma_rad
         h = 1e-6
-        b = rolls.size
-        cand = np.stack([pinch_once(distal, r, theta_t) for r in rolls])
-        d_theta = np.stack([pinch_once(distal, r, theta_t + h) for r in rolls])
-        d_roll = np.stack([pinch_once(distal, r + h, theta_t) for r in rolls])
+        m = np.arange(1, self.options.max_trims - self.trims_on_active + 1)
+        grid_r = np.repeat(rolls, m.size)
+        grid_m = np.tile(m, rolls.size).astype(float)
+        cand = np.stack([pinch_once(distal, r, k * theta_t)
+                         for r, k in zip(grid_r, grid_m, strict=True)])
+        d_theta = np.stack([pinch_once(distal, r, k * theta_t + h)
+                            for r, k in zip(grid_r, grid_m, strict=True)])
+        d_roll = np.stack([pinch_once(distal, r + h, k * theta_t)
+                           for r, k in zip(grid_r, grid_m, strict=True)])
+        b = grid_r.size
         feeds = self.feeds[j:]
         best_roll, best = float(reference_roll), math.inf
         for plan in plans:
@@ -484,12 +493,14 @@ class ClosedLoopController:
             pt = compose(pr, pb, feeds, d_theta)[:, 1:]
             pp = compose(pr, pb, feeds, d_roll)[:, 1:]
             err = np.sum((p0 - self.target[None, 1:]) ** 2, axis=(1, 2))
-            var = (sig_t ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
-                   + sig_r ** 2 * np.sum(((pp - p0) / h) ** 2, axis=(1, 2)))
+            # m independent trims: m times one trim's variance (one trim's derivative
+            # is 1/m of the m-trim bend's along the roll)
+            var = (grid_m * sig_t ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
+                   + sig_r ** 2 / grid_m * np.sum(((pp - p0) / h) ** 2, axis=(1, 2)))
             total = err + var + (plan.expected_mm2 - plan.cost_mm2)
             i = int(np.argmin(total))
             if total[i] < best:
-                best_roll, best = float(rolls[i]), float(total[i])
+                best_roll, best = float(grid_r[i]), float(total[i])
         return best_roll, best
 
     def _replan(self, distal: np.ndarray, *, evaluate_only: bool = False) -> ReplanResult:

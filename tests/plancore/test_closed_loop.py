@@ -316,7 +316,7 @@ def test_the_last_bend_is_approached_from_below_and_trimmed_to_the_target():
         target, shape, ctrl, _ = _trim_run(theta, 1.1 * theta, model, seed, 1.0)
         trim_err.append(np.linalg.norm(shape[1:] - target[1:], axis=1).mean())
         assert ctrl.counts[9] == 0  # the planned full pinch was replaced by trims
-        assert 5 <= sum(1 for s, _ in ctrl.trims if s == 9) <= 10
+        assert sum(1 for s, _ in ctrl.trims if s == 9) >= 3  # bent in light steps
         assert trim_err[-1] < base_err[-1]  # paired: the same wire, the same draws
     assert np.mean(trim_err) < 0.6 * np.mean(base_err)
 
