@@ -53,6 +53,7 @@ from plancore.planner._kernels import kernels_for
 from plancore.planner._planner import _Run
 from plancore.planner._rounding import Problem, snap_to_grid
 from plancore.planner._target import prepare_target, rotation_to_z
+from plancore.standard_tips import best_torque
 
 THETA = math.radians(7.263)  # the paper's chord calibration, see docs/model.md
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_planner.json"
@@ -304,8 +305,7 @@ def noise_section(cases: int, sigmas: tuple[float, ...], joints: bool) -> list[d
 def _best_rotation_rms(pred: np.ndarray, target: np.ndarray) -> float:
     """RMS over the joints (base excluded) after the best rotation of pred about +z."""
     a, b = pred[1:], target[1:]
-    g = math.atan2(float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])),
-                   float(np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])))
+    g = best_torque(pred, target)  # the 2D Procrustes angle
     c, s = math.cos(g), math.sin(g)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return float(np.sqrt(np.mean(np.sum((a @ rot.T - b) ** 2, axis=1))))

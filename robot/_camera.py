@@ -15,6 +15,7 @@ the bent part in the robot's lab frame (``docs/closed_loop.md``).
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import threading
@@ -83,7 +84,14 @@ class FolderCamera:
                  sigma_mm: float = 0.05, mode: str = "3d",
                  sleep: Callable[[float], None] = time.sleep) -> None:
         self.folder = Path(folder)
+        if not (timeout_s > 0 and math.isfinite(timeout_s)):
+            raise CameraError(f"--camera-timeout must be a positive number of seconds, got "
+                              f"{timeout_s!r}")
         self.timeout_s, self.sigma_mm, self.mode, self.sleep = timeout_s, sigma_mm, mode, sleep
+        if self.folder.exists() and not self.folder.is_dir():
+            raise CameraError(f"camera folder {self.folder} is a file, not a folder: give the "
+                              "folder the camera program reads requests from and writes "
+                              "frames to")
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -106,20 +114,32 @@ class FolderCamera:
                                   "command again to continue)")
             self.sleep(0.02)
             waited += 0.02
+        fix = (f"; replace {answer.name} with a corrected frame (or delete it to be asked "
+               "again) and run the same command to continue")
         try:
             doc = json.loads(answer.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise CameraError(f"camera frame {answer}: unreadable ({exc}); write it atomically "
-                              "(to a temporary name, then rename)") from None
-        if not isinstance(doc, dict) or int(doc.get("frame", -1)) != frame:
-            raise CameraError(f"camera frame {answer}: expected a JSON object with frame = "
-                              f"{frame}")
+                              f"(to a temporary name, then rename){fix}") from None
+        if not isinstance(doc, dict):
+            raise CameraError(f"camera frame {answer}: expected a JSON object, got "
+                              f"{type(doc).__name__}{fix}")
+        if doc.get("frame") != frame or isinstance(doc.get("frame"), bool):
+            raise CameraError(f"camera frame {answer}: its \"frame\" is {doc.get('frame')!r}, "
+                              f"expected {frame} (the number in the file name){fix}")
+        if "points_mm" not in doc:
+            raise CameraError(f"camera frame {answer}: no \"points_mm\"{fix}")
         try:
-            return Measurement(segments_bent, np.asarray(doc["points_mm"], dtype=float),
-                               float(doc.get("sigma_mm", self.sigma_mm)),
+            pts = np.asarray(doc["points_mm"], dtype=float)
+        except (TypeError, ValueError):
+            raise CameraError(f"camera frame {answer}: \"points_mm\" must be a list of rows "
+                              f"of numbers (mm){fix}") from None
+        try:
+            return Measurement(segments_bent, pts, float(doc.get("sigma_mm", self.sigma_mm)),
                                str(doc.get("mode", self.mode)))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CameraError(f"camera frame {answer}: {exc}") from None
+        except (TypeError, ValueError) as exc:
+            text = str(exc).replace("measurement.", "")
+            raise CameraError(f"camera frame {answer}: {text}{fix}") from None
 
 
 def serve_folder_camera(folder: str | os.PathLike, hardware: Any, *, sigma_mm: float = 0.05,

@@ -44,7 +44,7 @@ from ._compiler import (
 from ._errors import JournalError
 from ._journal import Journal
 from ._profile import RobotProfile
-from ._sender import SendReport, send_program
+from ._sender import SendReport, _refuse_completed, send_program
 
 
 class _LazySteps(Sequence):
@@ -204,7 +204,8 @@ class ClosedLoopJob:
             elif kind == "finish":
                 self.ctrl.finish_segment()
                 self._decide_finish()
-        if events[-1]["kind"] == "frame" and rep is not None:
+        decisive = [ev for ev in events if ev.get("kind") != "estimate"]
+        if decisive[-1]["kind"] == "frame" and rep is not None:
             self._decide(rep)  # the host stopped between the frame and its decision
 
     # -------------------------------------------------------------- steps -----
@@ -343,6 +344,8 @@ class ClosedLoopJob:
                            "measurement": meas.to_dict()})
                 self.frames += 1
                 rep = self.ctrl.observe(meas)
+                # for people reading the journal; resume recomputes it from the frame
+                self._log({"kind": "estimate", "frame": self.frames - 1, **rep.to_dict()})
                 self._after_frame(rep)
                 self._decide(rep)
                 continue
@@ -379,6 +382,11 @@ def send_closed_loop(program: Program, target_mm: np.ndarray, camera: Any,
     if resuming:
         job.resume()
     else:
+        same_plan = state is not None and (state.header.get("job_identity") == job.identity
+                                           or state.plan_sha256 == program.plan.sha256)
+        if state is not None and state.done and same_plan and not restart:
+            # refuse before the closed-loop journal of the finished job is replaced
+            _refuse_completed(state, Journal(journal_path))
         if state is not None and not state.done and not restart:
             raise JournalError(f"journal {journal_path} holds an unfinished job that is not "
                                "this closed-loop job; finish it or pass --restart")

@@ -13,10 +13,16 @@ segments. Pure math (numpy); the camera and robot sides live in ``robot``.
 """
 
 from ._chain import chain_with_orientation, compose
-from ._controller import ClosedLoopController, ClosedLoopOptions, CycleReport, SegmentCommand
+from ._controller import (
+    ClosedLoopController,
+    ClosedLoopOptions,
+    CycleReport,
+    ImplausibleMeasurementError,
+    SegmentCommand,
+)
 from ._measurement import MODES, Measurement, project, simulate_measurement
 from ._posterior import SpreadPrior, WirePosterior, theta_posterior
-from ._replan import ReplanResult, pinch_once, replan_remaining
+from ._replan import ReplanResult, pinch_batch, pinch_once, replan_remaining
 from ._shapefit import FitResult, fit_bent_part
 from ._simulate import (
     PairResult,
@@ -35,6 +41,7 @@ __all__ = [
     "CycleReport",
     "ExecutionModel",
     "FitResult",
+    "ImplausibleMeasurementError",
     "Measurement",
     "PairResult",
     "PairTask",
@@ -50,6 +57,7 @@ __all__ = [
     "execute_open_loop",
     "fit_bent_part",
     "fitted_model",
+    "pinch_batch",
     "pinch_once",
     "project",
     "replan_remaining",

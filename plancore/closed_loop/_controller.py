@@ -40,8 +40,12 @@ from ..types import Calibration, CommandSequence, HardwareLimits
 from ._chain import compose
 from ._measurement import Measurement
 from ._posterior import SpreadPrior, WirePosterior, theta_posterior
-from ._replan import ReplanResult, pinch_once, replan_remaining
+from ._replan import ReplanResult, pinch_batch, pinch_once, replan_remaining
 from ._shapefit import FitResult, fit_bent_part
+
+
+class ImplausibleMeasurementError(InvalidValueError):
+    """The camera frames contradict the wire: the loop stops rather than act on them."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,12 @@ class ClosedLoopOptions:
         after it can correct it; see :meth:`ClosedLoopController._approach_from_below`)
     trim_every_segment : trims may correct any bent segment (False: only the one
         approached from below)
+    max_fit_rms : float, the shape fit's RMS normalised camera residual above which the
+        frames cannot be of this wire (wrong units, segment lengths or camera axes)
+    plausible_bend_range : (low, high), the mean measured bend of the full pinches so far
+        (at least 3), as a share of the calibrated bend per pinch, outside which the
+        wire cannot be doing what the pinches do (slipping, open jaws, a camera that does
+        not see the wire)
     """
 
     roll_sigma_rad: float = math.radians(5.0)
@@ -88,6 +98,8 @@ class ClosedLoopOptions:
     max_trims: int = 7
     trim_last_bend: bool = True
     trim_every_segment: bool = True
+    max_fit_rms: float = 6.0
+    plausible_bend_range: tuple[float, float] = (0.25, 4.0)
     trim_window_rad: float = math.radians(90.0)
 
     def __post_init__(self) -> None:
@@ -98,6 +110,11 @@ class ClosedLoopOptions:
         check_int("max_trims", self.max_trims, low=0)
         check_finite_scalar("trim_window_rad", self.trim_window_rad, low=0,
                             high=math.pi / 2)
+        check_finite_scalar("max_fit_rms", self.max_fit_rms, low=0, low_open=True)
+        low, high = self.plausible_bend_range
+        if not 0 <= low < 1 < high:
+            raise InvalidValueError(f"plausible_bend_range = {self.plausible_bend_range!r}: "
+                                    "expected (low, high) with 0 <= low < 1 < high")
 
     def to_dict(self) -> dict[str, Any]:
         return {"roll_sigma_deg": math.degrees(self.roll_sigma_rad),
@@ -109,7 +126,9 @@ class ClosedLoopOptions:
                 "trim_theta_deg": math.degrees(self.trim_theta_rad),
                 "max_trims": self.max_trims, "trim_last_bend": self.trim_last_bend,
                 "trim_every_segment": self.trim_every_segment,
-                "trim_window_deg": math.degrees(self.trim_window_rad)}
+                "trim_window_deg": math.degrees(self.trim_window_rad),
+                "max_fit_rms": self.max_fit_rms,
+                "plausible_bend_range": list(self.plausible_bend_range)}
 
 
 @dataclass(frozen=True)
@@ -134,12 +153,15 @@ class CycleReport:
     Attributes
     ----------
     segment : int, k (segments k..1 are bent)
-    pinches_on_segment : int, pinches applied to segment k so far
+    pinches_on_segment : int, full pinches applied to segment k so far
     posterior : WirePosterior, this wire's bend per pinch and spread
     measured_bend_rad : float, rad, fitted total bend of segment k
     fit_rms : float, RMS normalised camera residual of the shape fit
     extra_pinch : bool, the loop asks for one more (full) pinch on segment k
     trim_roll_rad : float or None, rad, the loop asks for a trim at this nozzle roll
+    trims_on_segment : int, trims applied to segment k so far
+    from_below : bool, segment k is approached from below (bent one full pinch short
+        of its plan, trims finish it)
     remaining : CommandSequence or None, re-planned segments k+1..n (None after n)
     predicted_mm : (n+1, 3) float, mm, finished tip predicted from here
     predicted_rms_mm : float, mm, its RMS joint error to the target
@@ -162,6 +184,8 @@ class CycleReport:
     fit_time_s: float
     replan_cpu_s: float = 0.0
     trim_roll_rad: float | None = None
+    trims_on_segment: int = 0
+    from_below: bool = False
 
     @property
     def wants_more(self) -> bool:
@@ -170,6 +194,7 @@ class CycleReport:
 
     def to_dict(self) -> dict[str, Any]:
         return {"segment": self.segment, "pinches_on_segment": self.pinches_on_segment,
+                "trims_on_segment": self.trims_on_segment, "from_below": self.from_below,
                 "estimate": self.posterior.to_dict(),
                 "measured_bend_deg": math.degrees(self.measured_bend_rad),
                 "fit_rms": self.fit_rms, "extra_pinch": self.extra_pinch,
@@ -352,9 +377,10 @@ class ClosedLoopController:
                             np.array(self.unit_rolls), np.array(self.unit_feeds),
                             roll_sigma_rad=self.options.roll_sigma_rad, x0=x0,
                             joint_units=np.array(self.unit_joint))
+        full = np.flatnonzero(self.group_full)
+        self._check_plausible(fit, full, j)
         self.fit = fit
         self.distal = fit.distal_mm
-        full = np.flatnonzero(self.group_full)
         self.posterior = theta_posterior(
             fit.group_bends_rad[full], fit.group_cov[np.ix_(full, full)],
             np.array(self.group_counts)[full], prior_mean_rad=self.prior_mean,
@@ -391,7 +417,8 @@ class ClosedLoopController:
         npts = self.n
         seg_units = [u for u in range(self.active_unit, len(self.unit_rolls))]
         report = CycleReport(
-            segment=j, pinches_on_segment=int(self.counts[self.k]) + self.trims_on_active,
+            segment=j, pinches_on_segment=int(self.counts[self.k]),
+            trims_on_segment=self.trims_on_active, from_below=self.from_below,
             posterior=self.posterior,
             measured_bend_rad=float(np.sum(fit.bends_rad[seg_units])), fit_rms=fit.rms_residual,
             extra_pinch=extra, remaining=remaining, predicted_mm=chosen.predicted_mm,
@@ -401,6 +428,29 @@ class ClosedLoopController:
             trim_roll_rad=trim_roll)
         self.reports.append(report)
         return report
+
+    def _check_plausible(self, fit: FitResult, full: np.ndarray, j: int) -> None:
+        """Refuse frames that cannot be of this wire (the loop must not act on them)."""
+        stop = ("; the job stops here with the wire held: check the wire, the jaws and the "
+                "camera, then shape a new wire with --restart")
+        if fit.rms_residual > self.options.max_fit_rms:
+            raise ImplausibleMeasurementError(
+                f"camera frame after segment {j}: it does not fit a wire of the planned "
+                f"segment lengths (residual {fit.rms_residual:.1f} x the camera noise; units "
+                f"mm? joints p_{j} first, tip last? lab axes as in docs/closed_loop.md?)"
+                + stop)
+        pinches = int(np.sum(np.array(self.group_counts)[full])) if full.size else 0
+        if pinches < 3:
+            return
+        mean = float(np.sum(fit.group_bends_rad[full])) / pinches
+        low, high = self.options.plausible_bend_range
+        if not low * self.prior_mean <= mean <= high * self.prior_mean:
+            raise ImplausibleMeasurementError(
+                f"camera frames after segment {j}: the wire bent {math.degrees(mean):.2f} deg "
+                f"per pinch on average over {pinches} pinches, where the calibration says "
+                f"{math.degrees(self.prior_mean):.2f} deg (plausible: {low:g}-{high:g} x): "
+                "the wire slipped, the jaws did not close, or the camera does not see the "
+                "wire" + stop)
 
     @property
     def trim_theta_rad(self) -> float:
@@ -477,12 +527,9 @@ class ClosedLoopController:
         m = np.arange(1, self.options.max_trims - self.trims_on_active + 1)
         grid_r = np.repeat(rolls, m.size)
         grid_m = np.tile(m, rolls.size).astype(float)
-        cand = np.stack([pinch_once(distal, r, k * theta_t)
-                         for r, k in zip(grid_r, grid_m, strict=True)])
-        d_theta = np.stack([pinch_once(distal, r, k * theta_t + h)
-                            for r, k in zip(grid_r, grid_m, strict=True)])
-        d_roll = np.stack([pinch_once(distal, r + h, k * theta_t)
-                           for r, k in zip(grid_r, grid_m, strict=True)])
+        cand = pinch_batch(distal, grid_r, grid_m * theta_t)
+        d_theta = pinch_batch(distal, grid_r, grid_m * theta_t + h)
+        d_roll = pinch_batch(distal, grid_r + h, grid_m * theta_t)
         b = grid_r.size
         feeds = self.feeds[j:]
         best_roll, best = float(reference_roll), math.inf

@@ -70,9 +70,10 @@ class Measurement:
             raise InvalidValueError("measurement.points_mm: expected numbers") from None
         if pts.shape != (j, d):
             raise InvalidValueError(
-                f"measurement.points_mm: expected {j} joints x {d} coordinates "
-                f"({'x y z' if d == 3 else 'y z'}, mm) after {j} bent segments, got shape "
-                f"{pts.shape}")
+                f"measurement.points_mm: expected {j} row{'s' if j > 1 else ''} (one per "
+                f"joint, p_{j} first, the tip last) of {d} coordinates "
+                f"({'x y z' if d == 3 else 'y z'}, mm) after {j} bent segment"
+                f"{'s' if j > 1 else ''}, got shape {pts.shape}")
         if not np.all(np.isfinite(pts)):
             raise InvalidValueError("measurement.points_mm: contains NaN or infinity")
         sigma = check_finite_scalar("measurement.sigma_mm", self.sigma_mm, low=0,

@@ -233,3 +233,10 @@ def pinch_once(distal_mm: np.ndarray, roll_rad: float, theta_rad: float) -> np.n
     """
     b = bend_matrices(np.array(roll_rad), np.array(theta_rad))
     return np.asarray(distal_mm, dtype=float) @ b.T
+
+
+def pinch_batch(distal_mm: np.ndarray, rolls_rad: np.ndarray,
+                thetas_rad: np.ndarray) -> np.ndarray:
+    """:func:`pinch_once` for B (roll, bend) pairs: (j+1, 3) -> (B, j+1, 3) float, mm."""
+    b = bend_matrices(np.asarray(rolls_rad, dtype=float), np.asarray(thetas_rad, dtype=float))
+    return np.einsum("bij,kj->bki", b, np.asarray(distal_mm, dtype=float))

@@ -22,7 +22,12 @@ import numpy as np
 
 from ..paper_validation._camera import joint_errors
 from ..types import Calibration, CommandSequence, HardwareLimits
-from ._controller import ClosedLoopController, ClosedLoopOptions, CycleReport
+from ._controller import (
+    ClosedLoopController,
+    ClosedLoopOptions,
+    CycleReport,
+    ImplausibleMeasurementError,
+)
 from ._measurement import simulate_measurement
 from ._wiresim import ExecutionModel, SimWire, WireDraws, execute_open_loop
 
@@ -77,6 +82,7 @@ class PairResult:
     replan_cpu_s : (M,) float, s, its process CPU time
     extra_pinches : (N,) int, full pinches per wire beyond the plan's (negative: fewer)
     trims : (N,) int, trims per wire
+    stopped : int, wires the plausibility check stopped (left out of the arrays)
     examples_open, examples_closed : (k, n+1, 3) float, mm, a few finished wires
     target_mm : (n+1, 3) float, mm
     prior_sd_rad : float, rad, the calibration's sd (half-width of its interval)
@@ -105,6 +111,7 @@ class PairResult:
     replan_cpu_s: np.ndarray | None = None
     oracle_half_rad: np.ndarray | None = None
     trims: np.ndarray | None = None
+    stopped: int = 0
 
     @property
     def n_wires(self) -> int:
@@ -154,6 +161,7 @@ class PairResult:
                               "max": 1e3 * float(self.replan_cpu_s.max())},
             "extra_pinches_per_wire": float(self.extra_pinches.mean()),
             "trims_per_wire": 0.0 if self.trims is None else float(self.trims.mean()),
+            "stopped_by_plausibility_check": self.stopped,
             "per_joint_mean_mm": {"open_plane": self.open_plane.mean(axis=0).tolist(),
                                   "closed_plane": self.closed_plane.mean(axis=0).tolist()},
         }
@@ -215,6 +223,7 @@ def run_pair_task(task: PairTask) -> PairResult:
     ex_o, ex_c = [], []
     oracle = np.zeros(n_w)
     n_trims = np.zeros(n_w, dtype=int)
+    stopped = np.zeros(n_w, dtype=bool)
     prior_sd = task.calibration.theta_std_rad or 0.1 * task.calibration.theta_per_pinch_rad
     for i in range(n_w):
         draws = WireDraws.draw(n, slots, rng)
@@ -229,8 +238,12 @@ def run_pair_task(task: PairTask) -> PairResult:
         ctrl = ClosedLoopController(target, task.plan, task.calibration, task.limits,
                                     task.options)
         closed_wire = SimWire(task.model, task.true_theta_rad, draws)
-        shape_c = run_closed_loop(closed_wire, ctrl, task.camera_sigma_mm, task.camera_mode,
-                                  cam_rng)
+        try:
+            shape_c = run_closed_loop(closed_wire, ctrl, task.camera_sigma_mm,
+                                      task.camera_mode, cam_rng)
+        except ImplausibleMeasurementError:
+            stopped[i] = True  # a false alarm of the plausibility check: reported, left out
+            continue
         out["op"][i] = joint_errors(target, shape_o)
         out["cp"][i] = joint_errors(target, shape_c)
         out["o3"][i] = np.linalg.norm(shape_o[1:] - target[1:], axis=1)
@@ -253,10 +266,12 @@ def run_pair_task(task: PairTask) -> PairResult:
         if i < 5:
             ex_o.append(shape_o)
             ex_c.append(shape_c)
-    return PairResult(task.label, out["op"], out["cp"], out["o3"], out["c3"], true, out["th"],
-                      out["sd"], out["sg"], np.array(replan), extra, np.array(ex_o),
-                      np.array(ex_c), target, prior_sd, task.model.name,
-                      np.array(replan_cpu), oracle, n_trims)
+    keep = ~stopped
+    out = {k: v[keep] for k, v in out.items()}
+    return PairResult(task.label, out["op"], out["cp"], out["o3"], out["c3"], true[keep],
+                      out["th"], out["sd"], out["sg"], np.array(replan), extra[keep],
+                      np.array(ex_o), np.array(ex_c), target, prior_sd, task.model.name,
+                      np.array(replan_cpu), oracle[keep], n_trims[keep], int(stopped.sum()))
 
 
 def oracle_estimate(bends_rad: list[float], prior_mean_rad: float, prior_sd_rad: float,

@@ -22,6 +22,7 @@ from plancore.closed_loop import (
     WireDraws,
     execute_open_loop,
     fit_bent_part,
+    pinch_batch,
     pinch_once,
     replan_remaining,
     run_closed_loop,
@@ -167,7 +168,7 @@ def test_plane_mode_fits_planar_bends():
 
 
 def test_measurement_refuses_the_wrong_joint_count():
-    with pytest.raises(ValueError, match="expected 2 joints x 3"):
+    with pytest.raises(ValueError, match=r"expected 2 rows .* of 3 coordinates"):
         Measurement(2, np.zeros((3, 3)), 0.05)
 
 
@@ -183,6 +184,9 @@ def test_pinch_once_is_the_process_pinch():
     state.pinch(0.15)
     after = state.in_material_frame()
     assert pinch_once(before, -0.4, 0.15) == pytest.approx(after, abs=1e-12)
+    batch = pinch_batch(before, np.array([-0.4, 0.2]), np.array([0.15, 0.0]))
+    assert batch[0] == pytest.approx(after, abs=1e-12)
+    assert batch[1] == pytest.approx(before, abs=1e-12)  # no bend: unchanged
 
 
 def test_replan_from_scratch_recovers_an_exact_plan():
@@ -359,3 +363,50 @@ def test_trims_are_refused_when_off():
     ctrl.observe(Measurement(1, np.array([[0.0, -0.24, 1.98]]), 0.05))
     with pytest.raises(ValueError, match="trims are off"):
         ctrl.add_trim(0.0)
+
+
+# ------------------------------------------------------------------ plausibility -
+def _frames_of(points_fn, cmds, cal, n_segments):
+    """Drive a controller with frames from ``points_fn(j)`` (j joints, lab frame)."""
+    ctrl = ClosedLoopController(predict_shape(cmds, cal), cmds, cal,
+                                HardwareLimits(max_pinches=4))
+    for j in range(1, n_segments + 1):
+        ctrl.start_segment(ctrl.propose_segment())
+        rep = ctrl.observe(Measurement(j, points_fn(j), 0.05))
+        while rep.wants_more:
+            if rep.extra_pinch:
+                ctrl.add_pinch()
+            else:
+                ctrl.add_trim(rep.trim_roll_rad)
+            rep = ctrl.observe(Measurement(j, points_fn(j), 0.05))
+        ctrl.finish_segment()
+    return ctrl
+
+
+def test_a_wire_that_does_not_bend_stops_the_loop():
+    # a camera that sees a straight wire (2 mm joints along +z) after every pinch: the
+    # pinches do nothing; the loop must stop, not pile up pinches
+    cmds = paper_shape("C")
+    cal = Calibration(6.89 * DEG, theta_std_rad=0.6 * DEG)
+
+    def straight(j):
+        return np.column_stack([np.zeros(j), np.zeros(j), 2.0 * np.arange(1, j + 1)])
+
+    with pytest.raises(ValueError, match="the wire slipped, the jaws did not close"):
+        _frames_of(straight, cmds, cal, 10)
+
+
+def test_frames_in_the_wrong_units_stop_the_loop():
+    # the true C wire, but the camera reports cm: no wire of 2 mm segments fits that
+    cmds = paper_shape("C")
+    cal = Calibration(6.89 * DEG, theta_std_rad=0.6 * DEG)
+
+    def in_cm(j):
+        state = WireProcessState()
+        for _ in range(j):
+            state.feed(2.0)
+            state.pinch(cal.theta_per_pinch_rad)
+        return state.points[1:] / 10.0
+
+    with pytest.raises(ValueError, match="does not fit a wire of the planned segment lengths"):
+        _frames_of(in_cm, cmds, cal, 3)

@@ -70,6 +70,20 @@ def test_send_dry_run(plan_file, capsys):
     assert "10 pinches" in out and "roll error" in out
 
 
+def test_send_dry_run_closed_loop_shows_the_job_layout(plan_file, capsys):
+    assert main(["send", str(plan_file), "--dry-run", "--closed-loop"]) == 0
+    out = capsys.readouterr().out
+    # S: 10 segments; per segment 3 + 4 pinch + 7 trim slots + (v) + (vi), less one
+    # feed, plus the load step: 1 + 10 * 16 - 1 = 160
+    assert "closed loop: one job of 160 step slots" in out and "up to 7 trims" in out
+
+
+def test_camera_without_closed_loop_is_refused(plan_file, capsys):
+    line = _one_line_error(capsys, 2, main(["send", str(plan_file), "--dry-run",
+                                             "--camera", "sim"]))
+    assert "add --closed-loop" in line
+
+
 def test_send_without_terminal_and_without_yes_is_refused(plan_file, capsys, monkeypatch,
                                                           tcp_robot):
     url, fw, _ = tcp_robot

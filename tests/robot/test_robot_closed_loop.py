@@ -3,6 +3,7 @@ connection and a crashed host mid-job, each pinch applied exactly once."""
 
 from __future__ import annotations
 
+import json
 import math
 from collections import Counter
 
@@ -15,6 +16,7 @@ from plancore.execution import ExecutionNoise
 from robot import (
     FaultSpec,
     HostCrashError,
+    JournalError,
     LinkError,
     LinkTimeouts,
     ManualClock,
@@ -111,3 +113,44 @@ def test_folder_camera_times_out_with_a_clear_message(tmp_path):
     cam = FolderCamera(tmp_path, timeout_s=0.05, sleep=lambda s: None)
     with pytest.raises(Exception, match="is the camera program running"):
         cam.measure(1, 0)
+
+
+def test_a_finished_closed_loop_job_is_refused_and_its_journal_kept(build, tmp_path):
+    prog = build.program(plancore.paper_shape("Angled"))
+    bench, hw, clock = _bench(prog.profile, FaultSpec(), seed=5)
+    camera = VirtualCamera(hw, 0.05, "3d", np.random.default_rng(2))
+    journal = tmp_path / "plan.json.journal"
+    report, job = send_closed_loop(prog, _target(prog), camera, bench.open_port, journal,
+                                   clock=clock, rng=np.random.default_rng(0))
+    assert report.completed
+    cl = tmp_path / "plan.json.journal.closed-loop.jsonl"
+    before = cl.read_bytes()
+    kinds = [json.loads(x)["kind"] for x in before.decode().splitlines()]
+    assert "estimate" in kinds  # the per-cycle estimate is in the journal for people
+    with pytest.raises(JournalError, match="already executed to the end"):
+        send_closed_loop(prog, _target(prog), camera, bench.open_port, journal, clock=clock,
+                         rng=np.random.default_rng(1))
+    assert cl.read_bytes() == before
+
+
+def test_folder_camera_refuses_a_file_and_a_bad_timeout(tmp_path):
+    f = tmp_path / "cam"
+    f.write_text("not a folder")
+    with pytest.raises(Exception, match="is a file, not a folder"):
+        FolderCamera(f)
+    with pytest.raises(Exception, match="positive number of seconds"):
+        FolderCamera(tmp_path / "c2", timeout_s=0)
+
+
+@pytest.mark.parametrize(("doc", "message"), [
+    ({"frame": 0, "points_mm": [[0, 0, 2], [0, 0, 4]]}, r"expected 1 row .* got shape \(2, 3\)"),
+    ({"frame": 0, "points_mm": [["two", 0, 2]]}, "must be a list of rows of numbers"),
+    ({"frame": 3, "points_mm": [[0, 0, 2]]}, r"its \"frame\" is 3, expected 0"),
+    ({"frame": 0}, r"no \"points_mm\""),
+    ([1, 2], "expected a JSON object, got list"),
+])
+def test_folder_camera_names_what_is_wrong_with_a_frame(tmp_path, doc, message):
+    (tmp_path / "frame-0000.json").write_text(json.dumps(doc))
+    with pytest.raises(Exception, match=message) as info:
+        FolderCamera(tmp_path, timeout_s=1).measure(1, 0)
+    assert "replace frame-0000.json with a corrected frame" in str(info.value)

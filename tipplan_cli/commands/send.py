@@ -139,8 +139,13 @@ def run(args: argparse.Namespace) -> int:
     for w in checked.warnings:
         print(f"plan-tip send: warning (--force): {w}", file=sys.stderr)
     program = compile_plan(checked, profile)
+    closed = getattr(args, "closed_loop", False)  # plan --send builds its own namespace
+    if not closed and getattr(args, "camera", None):
+        raise RobotError("--camera is for closed-loop shaping: add --closed-loop")
     if args.dry_run:
         print(_summary(program))
+        if closed:
+            print(_closed_loop_summary(program))
         return 0
     if not args.port:
         raise RobotError("give --port URL (e.g. /dev/ttyACM0 or socket://127.0.0.1:5555), or "
@@ -174,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             bar.write(f"plan-tip send: {msg}", file=sys.stderr)
 
-    if getattr(args, "closed_loop", False):  # plan --send builds its own namespace
+    if closed:
         return _closed_loop(args, program, journal, log)
     try:
         report = send_program(program, lambda: open_port(args.port, args.baud), journal,
@@ -188,6 +193,24 @@ def run(args: argparse.Namespace) -> int:
           f"{len(program.pinch_ids)} pinches, {report.reconnects} reconnect(s)"
           + (f", resumed at step {report.first_ordinal}" if report.resumed else ""))
     return 0
+
+
+def _closed_loop_summary(program: Program) -> str:
+    """What a closed-loop run of ``program`` would do (its job layout and trims)."""
+    from robot._closed_loop import closed_loop_options, slot_layout
+
+    opts = closed_loop_options(program.profile, program.plan.calibration.theta_per_pinch_rad)
+    trims = opts.max_trims if opts.trim_theta_rad > 0 else 0
+    m = program.profile.hardware_limits().max_pinches
+    n = program.plan.commands.n
+    level = program.profile.trim_pinch_level
+    trim_text = ("no trims (the profile has no [carriage] trim_pinch_level)" if level is None
+                 else f"up to {trims} trims per segment at beta {level.beta_deg:g} deg "
+                      f"({math.degrees(opts.trim_theta_rad):.3f} deg each on this plan's "
+                      "scale)")
+    return (f"closed loop: one job of {len(slot_layout(n, m, trims))} step slots "
+            f"({n} segments, {m} pinch slots each, {trim_text}); the steps are decided as "
+            "the wire is measured, so the table above is the plan the loop starts from")
 
 
 def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log) -> int:
@@ -215,8 +238,11 @@ def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log)
 
     def report(rep) -> None:
         e = rep.posterior.to_dict()
+        trims = rep.trims_on_segment
         log(f"segment {rep.segment}: bend {math.degrees(rep.measured_bend_rad):.2f} deg after "
-            f"{rep.pinches_on_segment} pinch(es); wire {e['theta_mean_deg']:.3f} +/- "
+            f"{rep.pinches_on_segment} pinch(es)" + (f" and {trims} trim(s)" if trims else "")
+            + (" (bent one pinch short by design: trims finish it)" if rep.from_below else "")
+            + f"; wire {e['theta_mean_deg']:.3f} +/- "
             f"{e['theta_sd_deg']:.3f} deg/pinch, spread {e['sigma_p_mean_deg']:.2f} deg; "
             f"predicted RMS {rep.predicted_rms_mm:.3f} mm; re-plan "
             f"{1e3 * rep.replan_time_s:.0f} ms" + ("; one more pinch" if rep.extra_pinch else "")
@@ -232,6 +258,9 @@ def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log)
     print(f"done (closed loop): job {rep.job}, {sum(done.counts)} pinches "
           f"(plan {sum(program.plan.commands.counts)}) and {len(job.ctrl.trims)} trim(s), "
           f"{rep.reconnects} reconnect(s); "
-          f"wire {math.degrees(job.ctrl.theta_rad):.3f} deg per pinch; counts "
-          f"{list(done.counts)}; journal {journal}.closed-loop.jsonl")
+          f"wire {math.degrees(job.ctrl.theta_rad):.3f} +/- "
+          f"{math.degrees(job.ctrl.posterior.theta_sd_rad):.3f} deg per pinch; counts "
+          f"{list(done.counts)}; predicted RMS of the finished tip against the target "
+          f"{job.ctrl.reports[-1].predicted_rms_mm:.3f} mm (from the last frame); journal "
+          f"{journal}.closed-loop.jsonl")
     return 0
