@@ -261,7 +261,9 @@ class Link:
         try:
             self.port.write(data)
         except (serial.SerialException, OSError) as exc:
-            raise ConnectionLostError(f"write failed: {exc}") from None
+            # pyserial's own message may already say "write failed: ..."
+            raise ConnectionLostError(
+                f"write failed: {str(exc).removeprefix('write failed: ')}") from None
 
     def _read_line(self, deadline: float) -> bytes | None:
         while not self._lines:
