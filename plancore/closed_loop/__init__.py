@@ -8,7 +8,8 @@ segments. Pure math (numpy); the camera and robot sides live in ``robot``.
 - :mod:`._shapefit`: the bent part's actual bends and rolls fitted to the frames;
 - :mod:`._posterior`: Bayesian bend per pinch and spread of this wire;
 - :mod:`._replan`: warm-started re-plan of the segments not yet bent;
-- :mod:`._controller`: the loop, segment by segment, with corrective pinches;
+- :mod:`._trim`: the next trim (a light pinch at its own roll), by look-ahead;
+- :mod:`._controller`: the loop, segment by segment, with corrective pinches and trims;
 - :mod:`._wiresim`, :mod:`._simulate`: simulated wires and the paired benchmark.
 """
 
@@ -32,6 +33,7 @@ from ._simulate import (
     run_closed_loop,
     run_pair_task,
 )
+from ._trim import best_trim, trim_rolls
 from ._wiresim import ExecutionModel, SimWire, WireDraws, execute_open_loop
 
 __all__ = [
@@ -51,6 +53,7 @@ __all__ = [
     "SpreadPrior",
     "WireDraws",
     "WirePosterior",
+    "best_trim",
     "bias_backlash_model",
     "chain_with_orientation",
     "compose",
@@ -65,4 +68,5 @@ __all__ = [
     "run_pair_task",
     "simulate_measurement",
     "theta_posterior",
+    "trim_rolls",
 ]

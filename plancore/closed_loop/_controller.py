@@ -40,8 +40,9 @@ from ..types import Calibration, CommandSequence, HardwareLimits
 from ._chain import compose
 from ._measurement import Measurement
 from ._posterior import SpreadPrior, WirePosterior, theta_posterior
-from ._replan import ReplanResult, pinch_batch, pinch_once, replan_remaining
+from ._replan import ReplanResult, pinch_once, replan_remaining
 from ._shapefit import FitResult, fit_bent_part
+from ._trim import best_trim, trim_rolls
 
 
 class ImplausibleMeasurementError(InvalidValueError):
@@ -500,55 +501,16 @@ class ClosedLoopController:
 
     def _best_trim(self, distal: np.ndarray, reference_roll: float,
                    plans: Sequence[ReplanResult]) -> tuple[float, float]:
-        """Best next trim roll and its expected squared error (mm^2, sum over the joints).
-
-        Looks ahead: a candidate is ``m`` trims at one roll (m = 1 .. the trims left on
-        this segment; trims at one roll add up to one bend of ``m`` trims), so a segment
-        approached from below sees the bend its trims will complete, not one trim's
-        worth. The segments still to bend keep one of ``plans`` (the re-plan for the
-        segment as it is, or the plan in force), not re-optimised for the trims: a
-        conservative estimate of what they gain. Each trim is charged its own variance
-        (bend scatter and roll scatter, independent from trim to trim) and the plan's
-        future variance. The robot applies one trim; the next frame decides again.
-        """
-        j = self.k + 1
-        w = self.options.trim_window_rad
-        offsets = np.linspace(-w, w, 2 * max(int(round(math.degrees(w) / 7.5)), 1) + 1)
-        rolls = reference_roll + offsets
-        step = self.limits.roll_step_rad
-        if step > 0:  # on the nozzle's grid, still inside the window
-            rolls = np.round(rolls / step) * step
-            off = np.remainder(rolls - reference_roll + math.pi, 2 * math.pi) - math.pi
-            rolls = rolls[np.abs(off) <= w + 1e-12]
+        """Best next trim roll and its expected squared error (:func:`._trim.best_trim`)."""
         theta_t = self.trim_theta_rad
-        sig_t = self.posterior.sigma_mean_rad * theta_t / max(self.theta_rad, 1e-9)
-        sig_r = self.options.roll_sigma_rad
-        h = 1e-6
-        m = np.arange(1, self.options.max_trims - self.trims_on_active + 1)
-        grid_r = np.repeat(rolls, m.size)
-        grid_m = np.tile(m, rolls.size).astype(float)
-        cand = pinch_batch(distal, grid_r, grid_m * theta_t)
-        d_theta = pinch_batch(distal, grid_r, grid_m * theta_t + h)
-        d_roll = pinch_batch(distal, grid_r + h, grid_m * theta_t)
-        b = grid_r.size
-        feeds = self.feeds[j:]
-        best_roll, best = float(reference_roll), math.inf
-        for plan in plans:
-            pr = np.repeat(plan.rolls_rad[None], b, axis=0)
-            pb = np.repeat((plan.counts * self.theta_rad)[None], b, axis=0)
-            p0 = compose(pr, pb, feeds, cand)[:, 1:]
-            pt = compose(pr, pb, feeds, d_theta)[:, 1:]
-            pp = compose(pr, pb, feeds, d_roll)[:, 1:]
-            err = np.sum((p0 - self.target[None, 1:]) ** 2, axis=(1, 2))
-            # m independent trims: m times one trim's variance (one trim's derivative
-            # is 1/m of the m-trim bend's along the roll)
-            var = (grid_m * sig_t ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
-                   + sig_r ** 2 / grid_m * np.sum(((pp - p0) / h) ** 2, axis=(1, 2)))
-            total = err + var + (plan.expected_mm2 - plan.cost_mm2)
-            i = int(np.argmin(total))
-            if total[i] < best:
-                best_roll, best = float(grid_r[i]), float(total[i])
-        return best_roll, best
+        return best_trim(
+            self.target, distal, self.feeds[self.k + 1:], plans, theta_rad=self.theta_rad,
+            trim_theta_rad=theta_t,
+            trim_sigma_rad=self.posterior.sigma_mean_rad * theta_t / max(self.theta_rad, 1e-9),
+            roll_sigma_rad=self.options.roll_sigma_rad,
+            trims_left=self.options.max_trims - self.trims_on_active,
+            rolls_rad=trim_rolls(reference_roll, self.options.trim_window_rad,
+                                 self.limits.roll_step_rad))
 
     def _replan(self, distal: np.ndarray, *, evaluate_only: bool = False) -> ReplanResult:
         """Re-plan the segments still to bend (``evaluate_only``: score the plan in force)."""

@@ -20,6 +20,7 @@ from plancore.closed_loop import (
     SimWire,
     SpreadPrior,
     WireDraws,
+    best_trim,
     execute_open_loop,
     fit_bent_part,
     pinch_batch,
@@ -28,6 +29,7 @@ from plancore.closed_loop import (
     run_closed_loop,
     simulate_measurement,
     theta_posterior,
+    trim_rolls,
 )
 from plancore.process import WireProcessState
 
@@ -410,3 +412,40 @@ def test_frames_in_the_wrong_units_stop_the_loop():
 
     with pytest.raises(ValueError, match="does not fit a wire of the planned segment lengths"):
         _frames_of(in_cm, cmds, cal, 3)
+
+
+def test_best_trim_finds_the_trims_that_complete_a_known_bend():
+    # one bent segment (the base): the target is it plus 3 trims of 1.5 deg at roll
+    # 30 deg; nothing is left to bend. Without scatter the search must return roll 30 deg
+    # (on its 7.5 deg grid) and zero expected error; no other candidate reaches zero
+    state = WireProcessState()
+    state.feed(2.0)
+    state.roll_to(0.1)
+    state.pinch(6.0 * DEG)
+    distal = state.in_material_frame()
+    target = pinch_once(distal, 30 * DEG, 4.5 * DEG)
+    empty = replan_remaining(target, target, np.zeros(0), np.zeros(0), np.zeros(0),
+                             theta_rad=7 * DEG, max_pinches=4)
+    rolls = trim_rolls(0.0, 90 * DEG, 0.0)
+    assert rolls.size == 25 and np.any(np.isclose(rolls, 30 * DEG))
+    roll, cost = best_trim(target, distal, np.zeros(0), [empty], theta_rad=7 * DEG,
+                           trim_theta_rad=1.5 * DEG, trim_sigma_rad=0.0, roll_sigma_rad=0.0,
+                           trims_left=5, rolls_rad=rolls)
+    assert roll == pytest.approx(30 * DEG, abs=1e-12)
+    assert cost == pytest.approx(0.0, abs=1e-12)
+    # with scatter the expected error is the trims' variance: 3 independent trims,
+    # each moving the joint by a x p per rad of bend (a the trim's axis through the bend
+    # point, p the joint)
+    _, cost_s = best_trim(target, distal, np.zeros(0), [empty], theta_rad=7 * DEG,
+                          trim_theta_rad=1.5 * DEG, trim_sigma_rad=0.3 * DEG,
+                          roll_sigma_rad=0.0, trims_left=5, rolls_rad=rolls)
+    axis = np.array([math.cos(30 * DEG), math.sin(30 * DEG), 0.0])
+    lever = np.linalg.norm(np.cross(axis, target[1]))
+    assert cost_s == pytest.approx(3 * (0.3 * DEG * lever) ** 2, rel=1e-5)
+
+
+def test_trim_rolls_stay_on_the_grid_inside_the_window():
+    rolls = trim_rolls(0.3, 90 * DEG, 1.8 * DEG / 16 * 16 / 60 * 20)  # a coarse grid
+    step = 1.8 * DEG / 16 * 16 / 60 * 20
+    assert np.allclose(np.round(rolls / step) * step, rolls)
+    assert np.all(np.abs(rolls - 0.3) <= 90 * DEG + 1e-12)
