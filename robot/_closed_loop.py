@@ -44,7 +44,7 @@ from ._compiler import (
 from ._errors import JournalError
 from ._journal import Journal
 from ._profile import RobotProfile
-from ._sender import SendReport, _refuse_completed, send_program
+from ._sender import SendReport, _refuse_completed, is_same_plan, send_program
 
 
 class _LazySteps(Sequence):
@@ -382,9 +382,8 @@ def send_closed_loop(program: Program, target_mm: np.ndarray, camera: Any,
     if resuming:
         job.resume()
     else:
-        same_plan = state is not None and (state.header.get("job_identity") == job.identity
-                                           or state.plan_sha256 == program.plan.sha256)
-        if state is not None and state.done and same_plan and not restart:
+        if state is not None and state.done and is_same_plan(state, job.program) \
+                and not restart:
             # refuse before the closed-loop journal of the finished job is replaced
             _refuse_completed(state, Journal(journal_path))
         if state is not None and not state.done and not restart:

@@ -169,6 +169,12 @@ def _saved(journal: os.PathLike | str, program: Program, last: int) -> str:
 NOTHING_SENT = "nothing was sent, so there is nothing to resume"
 
 
+def is_same_plan(state: JournalState | None, program: Program) -> bool:
+    """The journal's job is this program's (same job identity or same plan file)."""
+    return state is not None and (state.header.get("job_identity") == program.identity
+                                  or state.plan_sha256 == program.plan.sha256)
+
+
 def _refuse_completed(state: JournalState, journal: Journal) -> None:
     when = local_time_text(state.finished_at)
     if when is None:  # a journal from before completion times were recorded
@@ -276,8 +282,7 @@ def send_program(program: Program, open_port: Callable[[], Port], journal_path: 
     state = journal.load()
     n = len(program.steps)
     identity = program.identity
-    same_plan = state is not None and (state.header.get("job_identity") == identity
-                                       or state.plan_sha256 == program.plan.sha256)
+    same_plan = is_same_plan(state, program)
     if state is not None and not state.done and not restart and not same_plan:
         raise JournalError(f"journal {journal.path} holds an unfinished job of another plan "
                            f"(sha256 {state.plan_sha256[:12]}...); finish that plan or pass "

@@ -46,6 +46,17 @@ from plancore.planner import plan_tip
 MapFn = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
 ProgressFn = Callable[[int], Any]
 
+
+def map_with_progress(fn: Callable[[Any], Any], items: Iterable[Any], map_fn: MapFn = map,
+                      progress: ProgressFn | None = None) -> list[Any]:
+    """``list(map_fn(fn, items))``, calling ``progress(1)`` as each result arrives."""
+    out = []
+    for r in map_fn(fn, list(items)):
+        out.append(r)
+        if progress is not None:
+            progress(1)
+    return out
+
 ROUND_TRIP_SHAPES = ("C", "S", "Angled", "Hook", "Helix")
 # every named path of the phantom, both sides: ICA to each branch, basilar to PCA
 PHANTOM_PATHS = tuple(
@@ -92,11 +103,7 @@ def round_trips(calibration: Calibration, limits: HardwareLimits, *,
     """Plan each paper shape's own predicted polyline; one result row per shape."""
     tasks = [_RoundTripTask(s, calibration, limits, n, pinches, segment_length_mm)
              for s in shapes]
-    rows = []
-    for row in map_fn(_round_trip, tasks):
-        rows.append(row)
-        if progress is not None:
-            progress(1)
+    rows = map_with_progress(_round_trip, tasks, map_fn, progress)
     return rows
 
 
@@ -126,11 +133,8 @@ def open_loop(*, seeds: Sequence[int] = (0,), n_wires: int = 1000,
     if set(table_shapes) != set(paper.shapes):  # compare on the shapes asked for
         paper = replace(paper, rows={s: paper.rows[s] for s in table_shapes})
     bias = bias_only_table(shapes=table_shapes)
-    fits = []
-    for fit in map_fn(_fit_seed, [(int(s), int(n_wires), table_shapes) for s in seeds]):
-        fits.append(fit)
-        if progress is not None:
-            progress(1)
+    fits = map_with_progress(_fit_seed, [(int(s), int(n_wires), table_shapes) for s in seeds],
+                             map_fn, progress)
     main = fits[0]
     pinch = np.degrees([f.noise.pinch_theta_sigma_rad for f in fits])
     roll = np.degrees([f.noise.roll_sigma_rad for f in fits])
@@ -222,11 +226,7 @@ def anatomy_tasks(calibration: Calibration, limits: HardwareLimits, *,
 def anatomy_targets(tasks: Sequence[_AnatomyTask], *, map_fn: MapFn = map,
                     progress: ProgressFn | None = None) -> list[dict[str, Any]]:
     """Run anatomy tasks; one row per target (refused ones say why)."""
-    rows = []
-    for row in map_fn(_anatomy, list(tasks)):
-        rows.append(row)
-        if progress is not None:
-            progress(1)
+    rows = map_with_progress(_anatomy, tasks, map_fn, progress)
     return rows
 
 

@@ -11,7 +11,7 @@ times; writes JSON and two figures.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,8 @@ from plancore.paper_validation import (
     paper_table_i,
 )
 
-MapFn = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
+from .benchsuite import MapFn, map_with_progress
+
 ANATOMY_PATHS = ("ica_pcom", "ica_mca")
 
 
@@ -90,12 +91,7 @@ def anatomy_tasks(models: Sequence[ExecutionModel], profile: Any, calibration: C
 
 def run(tasks: Sequence[PairTask], *, map_fn: MapFn = map,
         progress: Callable[[int], Any] | None = None) -> list[PairResult]:
-    out = []
-    for r in map_fn(run_pair_task, list(tasks)):
-        out.append(r)
-        if progress is not None:
-            progress(1)
-    return out
+    return map_with_progress(run_pair_task, tasks, map_fn, progress)
 
 
 def format_table(results: Sequence[PairResult], model: str) -> str:

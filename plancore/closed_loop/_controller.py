@@ -405,26 +405,25 @@ class ClosedLoopController:
                                          (plan_a, held))
             if cost < best:
                 extra, trim_roll, best = False, roll, cost
-        chosen = plan_a
         if not (extra or trim_roll is not None):
             self.rolls[j:] = plan_a.rolls_rad
             self.counts[j:] = plan_a.counts
         t_replan, c_replan = time.perf_counter() - t1, time.process_time() - c1
         remaining = None
         if j < self.n:
-            remaining = CommandSequence(tuple(chosen.rolls_rad),
-                                        tuple(int(c) for c in chosen.counts),
+            remaining = CommandSequence(tuple(plan_a.rolls_rad),
+                                        tuple(int(c) for c in plan_a.counts),
                                         tuple(self.feeds[j:]))
         npts = self.n
-        seg_units = [u for u in range(self.active_unit, len(self.unit_rolls))]
         report = CycleReport(
             segment=j, pinches_on_segment=int(self.counts[self.k]),
             trims_on_segment=self.trims_on_active, from_below=self.from_below,
             posterior=self.posterior,
-            measured_bend_rad=float(np.sum(fit.bends_rad[seg_units])), fit_rms=fit.rms_residual,
-            extra_pinch=extra, remaining=remaining, predicted_mm=chosen.predicted_mm,
-            predicted_rms_mm=math.sqrt(chosen.cost_mm2 / npts),
-            expected_rms_mm=math.sqrt(chosen.expected_mm2 / npts),
+            measured_bend_rad=float(np.sum(fit.bends_rad[self.active_unit:])),
+            fit_rms=fit.rms_residual,
+            extra_pinch=extra, remaining=remaining, predicted_mm=plan_a.predicted_mm,
+            predicted_rms_mm=math.sqrt(plan_a.cost_mm2 / npts),
+            expected_rms_mm=math.sqrt(plan_a.expected_mm2 / npts),
             replan_time_s=t_replan, fit_time_s=t_fit, replan_cpu_s=c_replan,
             trim_roll_rad=trim_roll)
         self.reports.append(report)
@@ -489,11 +488,10 @@ class ClosedLoopController:
         (the small-angle composition of the pinches at one joint); the segment's
         commanded roll while it is still straight.
         """
-        units = range(self.active_unit, len(self.unit_rolls))
         if self.fit is None:
             return float(self.rolls[self.k])
-        b = self.fit.bends_rad[list(units)]
-        r = self.fit.rolls_rad[list(units)]
+        b = self.fit.bends_rad[self.active_unit:]
+        r = self.fit.rolls_rad[self.active_unit:]
         v = np.array([np.sum(b * np.cos(r)), np.sum(b * np.sin(r))])
         if np.hypot(*v) < 1e-9:
             return float(self.unit_rolls[self.active_unit])
