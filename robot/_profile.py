@@ -23,6 +23,7 @@ from typing import Any
 
 from plancore import Calibration, HardwareLimits
 from plancore.calibration import calibrate_from_chord
+from plancore.mechanics import WireMechanics
 
 from ._errors import ProfileError
 
@@ -91,11 +92,36 @@ _OPTIONAL_SPEC: dict[str, dict[str, tuple[Any, float | None, float | None, bool]
         "diameter_mm": (_NUM, 0.05, 5.0, False),
         "tip_length_mm": (_NUM, 0.5, 500.0, False),
         "clearance_margin_mm": (_NUM, 0.0, 5.0, False),
+        # mechanics for simulated navigation (navigation/): stiffness, friction, force limit
+        "ei_shaft_n_mm2": (_NUM, 1e-3, 1e5, False),
+        "ei_tip_n_mm2": (_NUM, 1e-3, 1e5, False),
+        "gj_shaft_n_mm2": (_NUM, 1e-3, 1e5, False),
+        "gj_tip_n_mm2": (_NUM, 1e-3, 1e5, False),
+        "stiffness_source": (str, None, None, False),
+        "friction": (_NUM, 0.0, 2.0, False),
+        "friction_source": (str, None, None, False),
+        "tip_force_limit_n": (_NUM, 1e-3, 100.0, False),
+        "force_limit_source": (str, None, None, False),
     },
 }
 # the paper's wire (ARROW Marked Spring, 0.64 mm, 20 mm tip) and the planner's margin
 WIRE_DEFAULTS = {"name": "ARROW Marked Spring guidewire", "diameter_mm": 0.64,
-                 "tip_length_mm": 20.0, "clearance_margin_mm": 0.05}
+                 "tip_length_mm": 20.0, "clearance_margin_mm": 0.05,
+                 # ESTIMATED mechanics of the paper's spring wire (the profile's [wire]
+                 # section says how; bench-measure before trusting navigation numbers)
+                 "ei_shaft_n_mm2": 80.0, "ei_tip_n_mm2": 5.0,
+                 "gj_shaft_n_mm2": 61.5, "gj_tip_n_mm2": 3.85,
+                 "stiffness_source": "ESTIMATED, not measured: shaft = a 0.30 mm stainless "
+                 "core (E = 200 GPa, EI = E pi d^4 / 64), the coil neglected; tip = a core "
+                 "ground to about 0.13 mm; GJ = EI / (1 + nu), nu = 0.3",
+                 "friction": 0.05,
+                 "friction_source": "ASSUMED: wetted coil on a smooth silicone/resin phantom "
+                 "(docs/navigation.md: 0.02-0.1 changes no outcome of the Y case)",
+                 "tip_force_limit_n": 0.5,
+                 "force_limit_source": "ASSUMED: below the lowest mean puncture force of "
+                 "0.61 N measured for fresh occlusions (Thind et al., EuroIntervention "
+                 "2011); no perforation threshold of healthy intracranial arteries is "
+                 "established"}
 _LEVEL_SPEC: dict[str, tuple[Any, float | None, float | None, bool]] = {
     "beta_deg": (_NUM, *SERVO_RANGE_DEG, True),
     "theta_per_pinch_deg": (_NUM, 0.0, 180.0, False),
@@ -239,6 +265,19 @@ class RobotProfile:
     def clearance_margin_mm(self) -> float:
         """Clearance the planned tip keeps from the vessel wall beyond the wire radius, mm."""
         return float(self.wire_setting("clearance_margin_mm"))
+
+    def wire_mechanics(self) -> WireMechanics:
+        """Stiffness, friction and the tip force limit of the wire (``[wire]`` section;
+        the paper wire's labelled estimates where the profile leaves them out)."""
+        w = self.wire_setting
+        return WireMechanics(
+            diameter_mm=self.wire_diameter_mm, tip_length_mm=self.tip_length_mm,
+            ei_shaft_n_mm2=float(w("ei_shaft_n_mm2")), ei_tip_n_mm2=float(w("ei_tip_n_mm2")),
+            gj_shaft_n_mm2=float(w("gj_shaft_n_mm2")), gj_tip_n_mm2=float(w("gj_tip_n_mm2")),
+            friction=float(w("friction")), tip_force_limit_n=float(w("tip_force_limit_n")),
+            stiffness_source=str(w("stiffness_source")),
+            friction_source=str(w("friction_source")),
+            force_limit_source=str(w("force_limit_source")), name=str(w("name")))
 
     # -- what the planner sees --------------------------------------------------------
     def hardware_limits(self) -> HardwareLimits:
