@@ -95,13 +95,13 @@ class WireInVessel:
         self._save()
 
     # -- geometry -------------------------------------------------------------------
-    def _clamp_R(self) -> np.ndarray:
+    def _clamp_rotation(self) -> np.ndarray:
         c, s = np.cos(self.roll_rad), np.sin(self.roll_rad)
         return self.clamp_frame @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
     def wire_points(self) -> np.ndarray:
         """The wire from the clamp to the distal end (k, 3) mm."""
-        _R, o, _ax = chain(self.q, self.layout.rest, self.layout.lengths, self._clamp_R(),
+        _R, o, _ax = chain(self.q, self.layout.rest, self.layout.lengths, self._clamp_rotation(),
                            self.clamp_point)
         return o
 
@@ -159,7 +159,7 @@ class WireInVessel:
     def _args(self, f_ext: np.ndarray) -> tuple:
         L, st = self.layout, self.settings
         f = self.field
-        return (L.rest, L.lengths, self._clamp_R(), self.clamp_point, L.kb, L.kt, L.piece,
+        return (L.rest, L.lengths, self._clamp_rotation(), self.clamp_point, L.kb, L.kt, L.piece,
                 L.offset, np.ascontiguousarray(f_ext), f.values, f.origin, f.spacing_mm,
                 f.outside_mm, self.model.mechanics.radius_mm, st.contact_stiffness_n_per_mm,
                 st.contact_smoothing_mm)
