@@ -30,15 +30,31 @@ def _basis(u: float, w: np.ndarray, dw: np.ndarray, ddw: np.ndarray) -> None:
     ddw[3] = u
 
 
+BLOCK = 8  # voxels per block edge (a power of two: indices split by shifts)
+_SHIFT = 3
+
+
 @njit(cache=True)
-def evaluate_field(values: np.ndarray, origin: np.ndarray, h: float, outside: float,
-                   points: np.ndarray, want_hessian: bool):
-    """Field value, gradient and Hessian at points.
+def _coef(blocks: np.ndarray, table: np.ndarray, i: int, j: int, k: int,
+          outside: float) -> float:
+    bi, bj, bk = i >> _SHIFT, j >> _SHIFT, k >> _SHIFT
+    b = table[bi, bj, bk]
+    if b < 0:
+        return outside
+    return blocks[b, i & (BLOCK - 1), j & (BLOCK - 1), k & (BLOCK - 1)]
+
+
+@njit(cache=True)
+def evaluate_field(blocks: np.ndarray, table: np.ndarray, origin: np.ndarray, h: float,
+                   outside: float, points: np.ndarray, want_hessian: bool):
+    """Field value, gradient and Hessian at points, from a block-sparse grid.
 
     Parameters
     ----------
-    values : (nx, ny, nz) float64, the samples (B-spline coefficients)
-    origin : (3,) float64, mm, position of ``values[0, 0, 0]``
+    blocks : (nb, 8, 8, 8) float64, the samples of the blocks held (B-spline coefficients)
+    table : (Bx, By, Bz) int64, block index of each block of the grid, -1 where none is
+        held (those samples are ``outside``)
+    origin : (3,) float64, mm, position of sample (0, 0, 0)
     h : grid spacing, mm
     outside : value returned (with zero derivatives) where a point's support leaves the grid
     points : (m, 3) float64, mm
@@ -50,7 +66,7 @@ def evaluate_field(values: np.ndarray, origin: np.ndarray, h: float, outside: fl
     (zeros unless ``want_hessian``); inside_grid : (m,) bool
     """
     m = points.shape[0]
-    nx, ny, nz = values.shape
+    nx, ny, nz = (table.shape[0] * BLOCK, table.shape[1] * BLOCK, table.shape[2] * BLOCK)
     phi = np.empty(m)
     grad = np.zeros((m, 3))
     hess = np.zeros((m, 3, 3))
@@ -77,7 +93,8 @@ def evaluate_field(values: np.ndarray, origin: np.ndarray, h: float, outside: fl
         for a in range(4):
             for b in range(4):
                 for c in range(4):
-                    coef = values[ix - 1 + a, iy - 1 + b, iz - 1 + c]
+                    coef = _coef(blocks, table, ix - 1 + a, iy - 1 + b, iz - 1 + c,
+                                 outside)
                     v += coef * wx[a] * wy[b] * wz[c]
                     gx += coef * dx[a] * wy[b] * wz[c]
                     gy += coef * wx[a] * dy[b] * wz[c]

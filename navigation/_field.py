@@ -9,9 +9,9 @@ wall. Two sources:
 - :func:`field_from_tubes`: the union of the inscribed spheres along centerlines
   (``max_i r_i - |x - c_i|``), exact inside a tube of that radius, cheap; the screening model.
 
-Only voxels within the band ``1.5 r + 1 mm`` of a reachable centerline sample are computed;
-the others hold ``-OUTSIDE_MM`` (deep in the wall), as do values clamped below it, so the
-field is continuous where the wire can be.
+The grid is block-sparse: only blocks of 8^3 voxels within ``1.5 r + 1 mm`` of a reachable
+centerline sample are held and computed; elsewhere the field is ``-OUTSIDE_MM`` (deep in
+the wall), as are values clamped below it, so the field is continuous where the wire can be.
 """
 
 from __future__ import annotations
@@ -22,13 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._bspline import evaluate_field
+from ._bspline import BLOCK, evaluate_field
 
 DEFAULT_SPACING_MM = 0.2
 OUTSIDE_MM = 1.0
 _BAND_RADIUS_FACTOR = 1.5
 _BAND_MARGIN_MM = 1.0
-_MAX_VOXELS = 60_000_000
+_MAX_VOXELS = 40_000_000
 _MASK_STEP_MM = 0.5
 
 
@@ -45,18 +45,21 @@ class FieldSample:
 
 @dataclass(frozen=True)
 class DistanceField:
-    """Signed distance to the vessel wall on a regular grid (positive inside the lumen).
+    """Signed distance to the vessel wall on a block-sparse regular grid (positive inside).
 
     Attributes
     ----------
-    values : (nx, ny, nz) float64, mm
-    origin : (3,) float64, mm, position of ``values[0, 0, 0]``
+    blocks : (nb, 8, 8, 8) float64, mm, the samples of the blocks near the reachable lumen
+    table : (Bx, By, Bz) int64, block index per grid block, -1 where none is held
+    origin : (3,) float64, mm, position of sample (0, 0, 0)
     spacing_mm : grid step, mm
-    source : "mesh" or "centerlines"
-    stats : build statistics (voxels computed, CPU and wall seconds)
+    source : "mesh", "centerlines" or "free space"
+    stats : build statistics (voxels computed, memory, CPU and wall seconds)
+    outside_mm : the value where no block is held
     """
 
-    values: np.ndarray
+    blocks: np.ndarray
+    table: np.ndarray
     origin: np.ndarray
     spacing_mm: float
     source: str
@@ -65,14 +68,15 @@ class DistanceField:
 
     @classmethod
     def free_space(cls) -> DistanceField:
-        """A field with no wall anywhere (for tests of the rod alone)."""
-        return cls(np.full((4, 4, 4), 1e6), np.zeros(3), 1.0, "free space", {}, 1e6)
+        """A field with no wall anywhere (for the rod alone)."""
+        return cls(np.full((1, BLOCK, BLOCK, BLOCK), 1e6), np.zeros((1, 1, 1), np.int64),
+                   np.zeros(3), 1.0, "free space", {}, 1e6)
 
     def sample(self, points: np.ndarray, hessian: bool = True) -> FieldSample:
         """The field at ``points`` (m, 3) mm (C2 cubic B-spline)."""
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
-        phi, grad, hess, ok = evaluate_field(self.values, self.origin, self.spacing_mm,
-                                             self.outside_mm, pts, hessian)
+        phi, grad, hess, ok = evaluate_field(self.blocks, self.table, self.origin,
+                                             self.spacing_mm, self.outside_mm, pts, hessian)
         return FieldSample(phi, grad, hess, ok)
 
     def phi(self, points: np.ndarray) -> np.ndarray:
@@ -80,30 +84,34 @@ class DistanceField:
         return self.sample(points, hessian=False).phi
 
 
-def _band_grid(centres: np.ndarray, radii: np.ndarray, spacing: float
-               ) -> tuple[np.ndarray, tuple[int, int, int], np.ndarray]:
-    """Grid origin and shape around the samples' bands, and the band mask."""
+def _band_blocks(centres: np.ndarray, radii: np.ndarray, spacing: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grid origin, block table and the voxel indices (v, 3) of the blocks in the band."""
     reach = _BAND_RADIUS_FACTOR * radii + _BAND_MARGIN_MM
     lo = (centres - reach[:, None]).min(axis=0) - 3 * spacing
     hi = (centres + reach[:, None]).max(axis=0) + 3 * spacing
-    shape = tuple(int(np.ceil((hi[k] - lo[k]) / spacing)) + 1 for k in range(3))
-    if np.prod(shape, dtype=float) > _MAX_VOXELS:
-        raise ValueError(f"the reachable region needs a {shape} voxel grid at {spacing} mm; "
-                         "use a coarser spacing or a shorter reach")
-    mask = np.zeros(shape, dtype=bool)
-    for c, r in zip(centres, reach, strict=True):
-        i0 = np.maximum(np.floor((c - r - lo) / spacing).astype(int), 0)
-        i1 = np.minimum(np.ceil((c + r - lo) / spacing).astype(int) + 1, shape)
-        gx, gy, gz = (lo[k] + spacing * np.arange(i0[k], i1[k]) for k in range(3))
-        d2 = ((gx[:, None, None] - c[0]) ** 2 + (gy[None, :, None] - c[1]) ** 2
-              + (gz[None, None, :] - c[2]) ** 2)
-        mask[i0[0]:i1[0], i0[1]:i1[1], i0[2]:i1[2]] |= d2 <= r * r
-    return lo, shape, mask
+    edge = BLOCK * spacing
+    nblk = np.ceil((hi - lo) / edge).astype(int) + 1
+    mark = np.zeros(nblk, dtype=bool)
+    b0 = np.maximum(np.floor((centres - reach[:, None] - lo) / edge).astype(int), 0)
+    b1 = np.minimum(np.floor((centres + reach[:, None] - lo) / edge).astype(int) + 1, nblk)
+    for a, b in zip(b0, b1, strict=True):
+        mark[a[0]:b[0], a[1]:b[1], a[2]:b[2]] = True
+    ids = np.argwhere(mark)
+    if len(ids) * BLOCK ** 3 > _MAX_VOXELS:
+        raise ValueError(f"the reachable lumen needs {len(ids) * BLOCK ** 3} voxels at "
+                         f"{spacing} mm; use a coarser spacing or a shorter reach")
+    table = np.full(nblk, -1, dtype=np.int64)
+    table[tuple(ids.T)] = np.arange(len(ids))
+    local = np.stack(np.meshgrid(*(np.arange(BLOCK),) * 3, indexing="ij"), -1).reshape(-1, 3)
+    voxels = (ids[:, None, :] * BLOCK + local[None]).reshape(-1, 3)
+    return lo, table, voxels
 
 
 def _densify(centres: np.ndarray, radii: np.ndarray, lines: list[np.ndarray] | None,
              step: float) -> tuple[np.ndarray, np.ndarray]:
     """Centerline samples at most ``step`` apart along each line (index arrays)."""
+    centres, radii = np.asarray(centres, float), np.asarray(radii, float)
     if lines is None:
         return centres, radii
     out_c, out_r = [], []
@@ -114,17 +122,20 @@ def _densify(centres: np.ndarray, radii: np.ndarray, lines: list[np.ndarray] | N
             t = np.arange(n)[:, None] / n
             out_c.append(c[a] + t * (c[a + 1] - c[a]))
             out_r.append(r[a] + t[:, 0] * (r[a + 1] - r[a]))
-        out_c.append(c[-1:]), out_r.append(r[-1:])
+        out_c.append(c[-1:])
+        out_r.append(r[-1:])
     return np.vstack(out_c), np.concatenate(out_r)
 
 
-def _finish(values: np.ndarray, lo: np.ndarray, spacing: float, source: str,
-            t0: tuple[float, float], n_band: int) -> DistanceField:
-    np.maximum(values, -OUTSIDE_MM, out=values)
-    stats = {"voxels": int(values.size), "voxels_computed": int(n_band),
+def _finish(phi: np.ndarray, table: np.ndarray, lo: np.ndarray, spacing: float,
+            source: str, t0: tuple[float, float]) -> DistanceField:
+    blocks = np.maximum(phi, -OUTSIDE_MM).reshape(-1, BLOCK, BLOCK, BLOCK)
+    stats = {"voxels_computed": int(phi.size), "blocks": int(len(blocks)),
+             "megabytes": round(blocks.nbytes / 2 ** 20, 1),
              "cpu_s": round(time.process_time() - t0[0], 3),
              "wall_s": round(time.perf_counter() - t0[1], 3), "spacing_mm": spacing}
-    return DistanceField(values, lo.astype(float), float(spacing), source, stats)
+    return DistanceField(np.ascontiguousarray(blocks), table, lo.astype(float),
+                         float(spacing), source, stats)
 
 
 def field_from_tubes(centres: np.ndarray, radii: np.ndarray,
@@ -140,19 +151,17 @@ def field_from_tubes(centres: np.ndarray, radii: np.ndarray,
     spacing_mm : voxel size, mm
     """
     t0 = (time.process_time(), time.perf_counter())
-    c, r = _densify(np.asarray(centres, float), np.asarray(radii, float), lines,
-                    0.5 * spacing_mm)
-    lo, shape, mask = _band_grid(*_densify(np.asarray(centres, float), np.asarray(radii, float),
-                                           lines, _MASK_STEP_MM), spacing_mm)
-    idx = np.argwhere(mask)
-    pts = lo + spacing_mm * idx
-    tree = cKDTree(c)
+    c, r = _densify(centres, radii, lines, 0.5 * spacing_mm)
+    lo, table, voxels = _band_blocks(*_densify(centres, radii, lines, _MASK_STEP_MM),
+                                     spacing_mm)
+    pts = lo + spacing_mm * voxels
     k = min(16, len(c))
-    d, j = tree.query(pts, k=k)
+    d, j = cKDTree(c).query(pts, k=k, distance_upper_bound=float(r.max()) + 4.0)
     d, j = d.reshape(len(pts), k), j.reshape(len(pts), k)
-    vals = np.full(shape, -OUTSIDE_MM)
-    vals[tuple(idx.T)] = np.max(r[j] - d, axis=1)
-    return _finish(vals, lo, spacing_mm, "centerlines", t0, len(pts))
+    rr = np.where(j < len(c), r[np.minimum(j, len(c) - 1)], -np.inf)
+    phi = np.max(rr - d, axis=1)
+    phi[~np.isfinite(phi)] = -OUTSIDE_MM
+    return _finish(phi, table, lo, spacing_mm, "centerlines", t0)
 
 
 def field_from_mesh(vertices: np.ndarray, faces: np.ndarray, centres: np.ndarray,
@@ -172,20 +181,18 @@ def field_from_mesh(vertices: np.ndarray, faces: np.ndarray, centres: np.ndarray
     import igl  # noqa: PLC0415
 
     t0 = (time.process_time(), time.perf_counter())
-    c, r = _densify(np.asarray(centres, float), np.asarray(radii, float), lines,
-                    0.5 * spacing_mm)
-    lo, shape, mask = _band_grid(*_densify(np.asarray(centres, float), np.asarray(radii, float),
-                                           lines, _MASK_STEP_MM), spacing_mm)
-    idx = np.argwhere(mask)
-    pts = np.ascontiguousarray(lo + spacing_mm * idx)
+    lo, table, voxels = _band_blocks(*_densify(centres, radii, lines, _MASK_STEP_MM),
+                                     spacing_mm)
+    pts = np.ascontiguousarray(lo + spacing_mm * voxels)
     V = np.ascontiguousarray(vertices, dtype=float)
     F = np.ascontiguousarray(faces, dtype=np.int64)
     kind = igl.SIGNED_DISTANCE_TYPE_FAST_WINDING_NUMBER
-    s, *_ = igl.signed_distance(pts, V, F, sign_type=kind)
-    probe, *_ = igl.signed_distance(np.ascontiguousarray(c[:: max(len(c) // 200, 1)]), V, F,
-                                    sign_type=kind)
+    # distances past the band are not needed: bound the search (the field is clamped there)
+    bound = OUTSIDE_MM + 4.0
+    s, *_ = igl.signed_distance(pts, V, F, sign_type=kind, lower_bound=-bound,
+                                upper_bound=bound)
+    probe = np.ascontiguousarray(np.asarray(centres, float)[:: max(len(centres) // 200, 1)])
+    sp, *_ = igl.signed_distance(probe, V, F, sign_type=kind)
     # igl: negative inside an outward-facing surface; phi is positive inside
-    sign = -1.0 if np.median(probe) < 0 else 1.0
-    vals = np.full(shape, -OUTSIDE_MM)
-    vals[tuple(idx.T)] = sign * s
-    return _finish(vals, lo, spacing_mm, "mesh", t0, len(pts))
+    sign = -1.0 if np.median(sp) < 0 else 1.0
+    return _finish(sign * s, table, lo, spacing_mm, "mesh", t0)

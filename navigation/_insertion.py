@@ -160,7 +160,7 @@ class WireInVessel:
         L, st = self.layout, self.settings
         f = self.field
         return (L.rest, L.lengths, self._clamp_rotation(), self.clamp_point, L.kb, L.kt, L.piece,
-                L.offset, np.ascontiguousarray(f_ext), f.values, f.origin, f.spacing_mm,
+                L.offset, np.ascontiguousarray(f_ext), f.blocks, f.table, f.origin, f.spacing_mm,
                 f.outside_mm, self.model.mechanics.radius_mm, st.contact_stiffness_n_per_mm,
                 st.contact_smoothing_mm)
 

@@ -94,12 +94,12 @@ def _penalty(x: float, k: float, delta: float):
 
 @njit(cache=True)
 def energy(q, rest, lengths, clamp_R, clamp_o, kb, kt, piece, offset, f_ext,
-           values, origin, h, outside, r_wire, k_c, delta):
+           blocks, table, origin, h, outside, r_wire, k_c, delta):
     """Total energy (N mm) of configuration ``q``."""
     J = lengths.shape[0]
     R, o, _axes = chain(q, rest, lengths, clamp_R, clamp_o)
     pts = sample_points(R, o, piece, offset)
-    phi, _g, _h, _ok = evaluate_field(values, origin, h, outside, pts, False)
+    phi, _g, _h, _ok = evaluate_field(blocks, table, origin, h, outside, pts, False)
     E = 0.0
     for j in range(J):
         E += 0.5 * (kb[j] * (q[3 * j] ** 2 + q[3 * j + 1] ** 2) + kt[j] * q[3 * j + 2] ** 2)
@@ -117,7 +117,7 @@ def _cross(a, b):
 
 @njit(cache=True)
 def assemble(q, rest, lengths, clamp_R, clamp_o, kb, kt, piece, offset, f_ext,
-             values, origin, h, outside, r_wire, k_c, delta):
+             blocks, table, origin, h, outside, r_wire, k_c, delta):
     """Energy, gradient (3J,) N mm, exact Hessian (3J, 3J), and per point: positions
     (P, 3), clearance (P,) mm, contact force (P,) N and its unit normal (P, 3)."""
     J = lengths.shape[0]
@@ -125,7 +125,7 @@ def assemble(q, rest, lengths, clamp_R, clamp_o, kb, kt, piece, offset, f_ext,
     R, o, axes = chain(q, rest, lengths, clamp_R, clamp_o)
     pts = sample_points(R, o, piece, offset)
     P = pts.shape[0]
-    phi, gphi, hphi, _ok = evaluate_field(values, origin, h, outside, pts, True)
+    phi, gphi, hphi, _ok = evaluate_field(blocks, table, origin, h, outside, pts, True)
     E = 0.0
     g = np.zeros(n)
     H = np.zeros((n, n))
