@@ -30,8 +30,8 @@ def _basis(u: float, w: np.ndarray, dw: np.ndarray, ddw: np.ndarray) -> None:
     ddw[3] = u
 
 
-BLOCK = 8  # voxels per block edge (a power of two: indices split by shifts)
-_SHIFT = 3
+BLOCK = 4  # voxels per block edge (a power of two: indices split by shifts)
+_SHIFT = 2
 
 
 @njit(cache=True)
@@ -51,7 +51,7 @@ def evaluate_field(blocks: np.ndarray, table: np.ndarray, origin: np.ndarray, h:
 
     Parameters
     ----------
-    blocks : (nb, 8, 8, 8) float64, the samples of the blocks held (B-spline coefficients)
+    blocks : (nb, 4, 4, 4) float64, the samples of the blocks held (B-spline coefficients)
     table : (Bx, By, Bz) int64, block index of each block of the grid, -1 where none is
         held (those samples are ``outside``)
     origin : (3,) float64, mm, position of sample (0, 0, 0)

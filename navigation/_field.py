@@ -9,7 +9,7 @@ wall. Two sources:
 - :func:`field_from_tubes`: the union of the inscribed spheres along centerlines
   (``max_i r_i - |x - c_i|``), exact inside a tube of that radius, cheap; the screening model.
 
-The grid is block-sparse: only blocks of 8^3 voxels within ``1.5 r + 1 mm`` of a reachable
+The grid is block-sparse: only blocks of 4^3 voxels within ``1.3 r + 0.8 mm`` of a reachable
 centerline sample are held and computed; elsewhere the field is ``-OUTSIDE_MM`` (deep in
 the wall), as are values clamped below it, so the field is continuous where the wire can be.
 """
@@ -24,10 +24,10 @@ from scipy.spatial import cKDTree
 
 from ._bspline import BLOCK, evaluate_field
 
-DEFAULT_SPACING_MM = 0.2
+DEFAULT_SPACING_MM = 0.25
 OUTSIDE_MM = 1.0
-_BAND_RADIUS_FACTOR = 1.5
-_BAND_MARGIN_MM = 1.0
+_BAND_RADIUS_FACTOR = 1.3
+_BAND_MARGIN_MM = 0.8
 _MAX_VOXELS = 40_000_000
 _MASK_STEP_MM = 0.5
 
@@ -49,7 +49,7 @@ class DistanceField:
 
     Attributes
     ----------
-    blocks : (nb, 8, 8, 8) float64, mm, the samples of the blocks near the reachable lumen
+    blocks : (nb, 4, 4, 4) float64, mm, the samples of the blocks near the reachable lumen
     table : (Bx, By, Bz) int64, block index per grid block, -1 where none is held
     origin : (3,) float64, mm, position of sample (0, 0, 0)
     spacing_mm : grid step, mm

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_factor, cho_solve
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from ._rod import assemble, energy
 
@@ -46,6 +46,7 @@ def solve_equilibrium(q0: np.ndarray, args: tuple, settings: NewtonSettings) -> 
     arguments after ``q``."""
     q = np.array(q0, dtype=float)
     it = 0
+    shift = [0.0]  # the last shift that factored: where the next try starts
     while True:
         E, g, H, pts, clear, force, normal = assemble(q, *args)
         res = float(np.max(np.abs(g))) if len(g) else 0.0
@@ -53,7 +54,7 @@ def solve_equilibrium(q0: np.ndarray, args: tuple, settings: NewtonSettings) -> 
             return Equilibrium(q, float(E), res, it, res < settings.tol_n_mm, pts, clear,
                                force, normal)
         it += 1
-        d = _newton_direction(H, g)
+        d = _newton_direction(H, g, shift)
         big = float(np.max(np.abs(d)))
         if big > MAX_ANGLE_STEP_RAD:
             d *= MAX_ANGLE_STEP_RAD / big
@@ -69,14 +70,18 @@ def solve_equilibrium(q0: np.ndarray, args: tuple, settings: NewtonSettings) -> 
         q = q + t * d
 
 
-def _newton_direction(H: np.ndarray, g: np.ndarray) -> np.ndarray:
+def _newton_direction(H: np.ndarray, g: np.ndarray, shift: list[float]) -> np.ndarray:
+    """``-(H + tau I)^-1 g`` with the smallest tau (from a geometric ladder, starting a
+    quarter below the last one that worked) that makes ``H + tau I`` positive definite."""
     diag = np.abs(np.diag(H))
-    shift = 0.0
     base = max(float(diag.max()) * 1e-8, 1e-10)
-    for _ in range(60):
-        try:
-            c = cho_factor(H + shift * np.eye(len(g)), check_finite=False)
-            return -cho_solve(c, g, check_finite=False)
-        except LinAlgError:
-            shift = base if shift == 0.0 else 4.0 * shift
+    tau = shift[0] / 4.0 if shift[0] > base else 0.0
+    eye = np.eye(len(g))
+    for _ in range(80):
+        c, info = dpotrf(H + tau * eye if tau else H, lower=False, clean=False)
+        if info == 0:
+            shift[0] = tau
+            x, _info = dpotrs(c, g, lower=False)
+            return -x
+        tau = base if tau == 0.0 else 4.0 * tau
     return -g / max(float(diag.max()), 1e-12)

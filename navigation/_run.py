@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from plancore.mechanics import WireMechanics
 
@@ -151,6 +152,13 @@ def push_run(scene: NavigationScene, tip_points: np.ndarray, mechanics: WireMech
              roll_rad: float, limits: RunLimits | None = None,
              settings: SimSettings | None = None, **wire_kw) -> RunResult:
     """Push at a fixed proximal roll until an outcome (the roll sweep's run)."""
+    with threadpool_limits(1):
+        return _push_run(scene, tip_points, mechanics, roll_rad, limits, settings, **wire_kw)
+
+
+def _push_run(scene: NavigationScene, tip_points: np.ndarray, mechanics: WireMechanics,
+              roll_rad: float, limits: RunLimits | None,
+              settings: SimSettings | None, **wire_kw) -> RunResult:
     limits = limits or RunLimits()
     t0 = (time.process_time(), time.perf_counter())
     wire = new_wire(scene, tip_points, mechanics, roll_rad, settings, **wire_kw)
@@ -181,6 +189,14 @@ def strategy_run(scene: NavigationScene, tip_points: np.ndarray, mechanics: Wire
                  limits: RunLimits | None = None, settings: SimSettings | None = None,
                  **wire_kw) -> RunResult:
     """Push, and recover by pulling back and turning, as a clinician does."""
+    with threadpool_limits(1):
+        return _strategy_run(scene, tip_points, mechanics, roll_rad, strategy, limits,
+                             settings, **wire_kw)
+
+
+def _strategy_run(scene: NavigationScene, tip_points: np.ndarray, mechanics: WireMechanics,
+                  roll_rad: float, strategy: Strategy | None, limits: RunLimits | None,
+                  settings: SimSettings | None, **wire_kw) -> RunResult:
     strategy = strategy or Strategy()
     limits = limits or RunLimits()
     t0 = (time.process_time(), time.perf_counter())

@@ -17,6 +17,9 @@ from ._field import DEFAULT_SPACING_MM, DistanceField, field_from_mesh, field_fr
 from ._route import Route, transport_frame
 
 DEFAULT_START_MM = 5.0
+PUSH_SLACK_MM = 25.0
+# the field reaches this far beyond the push limit along the network
+REACH_MARGIN_MM = 5.0
 
 
 @dataclass
@@ -46,8 +49,9 @@ class NavigationScene:
 
     @property
     def push_limit_mm(self) -> float:
-        """How much wire a run feeds at most: 1.5 x the path distance to success + 10 mm."""
-        return 1.5 * self.route.success_s + 10.0
+        """How much wire a run feeds at most: the path distance to success + 25 mm (the
+        slack a tortuous route takes; more means the wire is stuck)."""
+        return self.route.success_s + PUSH_SLACK_MM
 
 
 def reachable_samples(network: CenterlineNetwork, route_start: tuple[int, float],

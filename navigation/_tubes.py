@@ -12,7 +12,13 @@ from anatomy.centerlines import CenterlineNetwork
 from anatomy.centerlines._network import Branch, Node
 
 from ._route import Route
-from ._scene import NavigationScene, build_field, insertion_frame
+from ._scene import (
+    PUSH_SLACK_MM,
+    REACH_MARGIN_MM,
+    NavigationScene,
+    build_field,
+    insertion_frame,
+)
 
 SAMPLE_MM = 0.1
 
@@ -39,7 +45,7 @@ def _scene(name: str, nodes: list[np.ndarray], branches: list[tuple[int, int, np
                        [(b, 0.0, net.branches[b].length) for b in path_branches], [], 0.0)
     full.pieces[0] = (path_branches[0], start_mm, net.branches[path_branches[0]].length)
     route = Route(net, full, origin_s - start_mm, target, names)
-    reach = 1.6 * route.success_s + 15.0
+    reach = route.success_s + PUSH_SLACK_MM + REACH_MARGIN_MM
     fld = build_field(net, (path_branches[0], start_mm), reach, None, None, "centerlines")
     frame = np.eye(3)
     R = insertion_frame(full, 0.0)

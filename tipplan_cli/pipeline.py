@@ -24,6 +24,10 @@ from plancore.planner import PlanResult, choose_segments, plan_tip
 
 from .outfolder import OutputFolder
 
+# the navigation study's files (plan-tip --navigate); the same names as
+# navigation.report.NAVIGATION_FILES, kept here so that planning does not import navigation
+NAVIGATION_FILES = ("navigation.json", "navigation.html", "navigation_torque_windows.png")
+
 # export format -> file name of the compiled sequence
 SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequence.ybc.csv",
                   "firmware": "sequence.firmware.txt", "json": "sequence.json"}
@@ -64,6 +68,7 @@ class PipelineResult:
     program: Any
     warnings: list[str] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
+    navigation: Any = None  # a navigation.NavigationStudy (plan-tip --navigate)
 
 
 def _compile(document: dict[str, Any], profile: Any, what_if: bool
@@ -294,13 +299,14 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
 
     folder = OutputFolder(out_dir)
     folder.check(planned_outputs(anatomy=result.target is not None, fmt=fmt, figures=figures,
-                                 sequence=result.program is not None))
+                                 sequence=result.program is not None,
+                                 navigation=result.navigation is not None))
     with folder as out:
         return _write_files(result, out, fmt, figures)
 
 
 def planned_outputs(*, anatomy: bool, fmt: str = "csv", figures: bool = True,
-                    sequence: bool = True) -> list[str]:
+                    sequence: bool = True, navigation: bool = False) -> list[str]:
     """The files a run writes: ``anatomy`` (a vessel target, not a point file), the
     sequence ``fmt``, ``figures``; files added to :func:`write_outputs` belong here too."""
     names = ["plan.json", "target.csv"]
@@ -314,6 +320,8 @@ def planned_outputs(*, anatomy: bool, fmt: str = "csv", figures: bool = True,
             names += ["report_vessel_path.png", "slicer/target_window.mrk.json",
                       "slicer/planned_tip.mrk.json", "slicer/narrowest_point.mrk.json",
                       "slicer/planned_wire.stl"]
+    if navigation:
+        names += list(NAVIGATION_FILES)
     return names
 
 
@@ -354,9 +362,24 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
                                  planned_patient_mm=result.planned_patient, fit=result.fit)
         out.adopt(views.values())  # written from the folder's path: list them too
         files.update(views)
+    if result.navigation is not None:
+        files.update(write_navigation(out, result.navigation))
     # files of an earlier run that this run did not rewrite are removed by the folder
     result.files = files
     return files
+
+
+def write_navigation(out: Any, study: Any) -> dict[str, Path]:
+    """navigation.json, navigation.html and the torque-window PNG into the folder ``out``."""
+    from navigation.report import navigation_outputs
+
+    sc = study.scene
+    content = navigation_outputs(study, f"Navigation: {sc.name}",
+                                 f"target {sc.route.target_name}; {len(study.tips)} tips x "
+                                 f"{len(study.sweeps[0].runs) if study.sweeps else 0} rolls")
+    keys = {"navigation.json": "navigation_json", "navigation.html": "navigation_html",
+            "navigation_torque_windows.png": "navigation_png"}
+    return {keys[name]: write_atomic(out / name, data) for name, data in content.items()}
 
 
 def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:

@@ -30,3 +30,31 @@ def load_robot_setup(profile_path: Path | None):
     calibration: Calibration = profile.calibration()
     limits: HardwareLimits = profile.hardware_limits()
     return profile, calibration, limits
+
+
+NAVIGATION_MODES = ("push", "strategy")
+
+
+def add_navigation_arguments(p: argparse.ArgumentParser) -> None:
+    """The navigation options (``plan --navigate`` and ``navigate``)."""
+    g = p.add_argument_group("navigation (simulated push and turn)")
+    g.add_argument("--navigate", action="store_true",
+                   help="also simulate pushing and turning the tip through the vessel "
+                        "(what 'plan-tip navigate' does)")
+    g.add_argument("--from", dest="start", default=None, metavar="WHERE",
+                   help="insertion point: 'path-start' (default, 5 mm along the path: the "
+                        "petrous ICA on the phantom), 'catheter' (25 mm before the target "
+                        "branch), a landmark or port name, or an arc length in mm")
+    g.add_argument("--rolls", type=int, default=12, metavar="N",
+                   help="proximal rolls tried per tip, evenly spaced (default 12)")
+    g.add_argument("--mode", choices=NAVIGATION_MODES, default="push",
+                   help="push: fixed roll to the end (torque window); strategy: a "
+                        "clinician's pull back and turn when the tip stalls or goes astray")
+    g.add_argument("--tips", default=None, metavar="LIST",
+                   help="which tips, comma-separated (default all): planned, helix, "
+                        "straight, C, S, Angled, Hook, J")
+    g.add_argument("--field", choices=("mesh", "centerlines"), default="mesh",
+                   help="the lumen: signed distance to the mesh (default) or the "
+                        "centerline-radius tube model (faster, for screening)")
+    g.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="worker processes (default: the CPUs available)")

@@ -22,7 +22,7 @@ from plancore import Calibration, InvalidValueError, Wire
 from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv, resolve_segments
 
 from .. import pipeline
-from ._common import load_robot_setup, seed_int
+from ._common import add_navigation_arguments, load_robot_setup, seed_int
 
 NAME = "plan"
 HELP = "plan a tip: vessel mesh + named path (default: the phantom), or a point target"
@@ -129,6 +129,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="after planning, send to the robot at URL (as 'plan-tip send')")
     out.add_argument("--yes", action="store_true",
                      help="with --send: do not ask before the first bend (scripts)")
+    add_navigation_arguments(p)
 
 
 def _setup(args: argparse.Namespace) -> tuple:
@@ -230,18 +231,35 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidValueError("--send asks before bending; it does not go with --json")
     # a bad --out, or a file there the run would replace (its own input, a user's file),
     # is refused before any work
+    navigate = getattr(args, "navigate", False)
+    if navigate:
+        from .navigate import check_navigation_args
+
+        check_navigation_args(args)
     names = pipeline.planned_outputs(anatomy=args.target is None, fmt=args.format,
-                                     figures=not args.no_report)
+                                     figures=not args.no_report, navigation=navigate)
     pipeline.check_output_folder(args.out, names, inputs={
         "--target": args.target, "--vessel": args.vessel, "--landmarks": args.landmarks,
         "--centerlines": args.centerlines, "--profile": args.profile})
     result = result_from_args(args)
+    if navigate:
+        from .navigate import study_from_args
+
+        plan = result.plan
+        result.navigation = study_from_args(args, result, result.target,
+                                            plan.predicted_points_mm, plan.global_roll_rad,
+                                            plan.errors.rms)
     files = pipeline.write_outputs(result, args.out, fmt=args.format,
                                    figures=not args.no_report)
     if args.json:
         sys.stdout.write(files["plan"].read_text(encoding="utf-8"))
     else:
         print(pipeline.summary_text(result))
+        if result.navigation is not None:
+            from .navigate import table_text
+
+            print()
+            print(table_text(result.navigation))
     if args.json:  # the summary, which carries the warnings, was not printed
         for note in result.warnings:
             print(f"plan-tip plan: warning: {note}", file=sys.stderr)
