@@ -19,9 +19,11 @@ MAX_ANGLE_STEP_RAD = 0.35
 
 @dataclass(frozen=True)
 class NewtonSettings:
-    """Stopping rule: residual torque ``tol_n_mm`` (N mm per rad) or ``max_iter``."""
+    """Stopping rule: residual torque below ``tol_n_mm`` (N mm per rad) after at least one
+    Newton step (a tiny load is not "converged" before it has been applied), or
+    ``max_iter``."""
 
-    tol_n_mm: float = 0.01
+    tol_n_mm: float = 1e-3
     max_iter: int = 60
 
 
@@ -50,7 +52,8 @@ def solve_equilibrium(q0: np.ndarray, args: tuple, settings: NewtonSettings) -> 
     while True:
         E, g, H, pts, clear, force, normal = assemble(q, *args)
         res = float(np.max(np.abs(g))) if len(g) else 0.0
-        if res < settings.tol_n_mm or it >= settings.max_iter:
+        done = res < settings.tol_n_mm and (it > 0 or res < 1e-9)
+        if done or it >= settings.max_iter:
             return Equilibrium(q, float(E), res, it, res < settings.tol_n_mm, pts, clear,
                                force, normal)
         it += 1

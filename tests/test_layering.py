@@ -15,11 +15,14 @@ CORE = {
     "anatomy": ("anatomy",),
     "robot": ("robot",),
     "cohort": ("cohort",),
+    "navigation": ("navigation",),
 }
 FORBIDDEN = {
-    "plancore": {"anatomy", "robot", "tipplan_cli", "cohort", "matplotlib"},
-    "anatomy": {"robot", "tipplan_cli", "cohort", "matplotlib"},
-    "robot": {"anatomy", "tipplan_cli", "cohort", "matplotlib"},
+    "plancore": {"anatomy", "robot", "tipplan_cli", "cohort", "navigation", "matplotlib"},
+    "anatomy": {"robot", "tipplan_cli", "cohort", "navigation", "matplotlib"},
+    "robot": {"anatomy", "tipplan_cli", "cohort", "navigation", "matplotlib"},
+    # above plancore and anatomy; plotting and the cross-check engine load on use
+    "navigation": {"tipplan_cli", "cohort", "robot", "matplotlib", "plotly", "mujoco"},
     # the study runner: only the CLI imports it; dask, pandas and figures load on use
     "cohort": {"tipplan_cli", "matplotlib", "distributed", "pandas"},
 }
