@@ -120,3 +120,16 @@ def timed_field(*args, **kwargs) -> tuple[DistanceField, float]:
     t = time.perf_counter()
     f = build_field(*args, **kwargs)
     return f, time.perf_counter() - t
+
+
+def shifted(scene: NavigationScene, arc_mm: float) -> NavigationScene:
+    """The same scene with the catheter exit moved to arc ``arc_mm`` of its route's path
+    (the frame carried along by parallel transport); the field and route are shared."""
+    from dataclasses import replace  # noqa: PLC0415
+
+    path = scene.route.path
+    s = float(np.clip(arc_mm, 0.0, path.s[-1]))
+    point = np.array([np.interp(s, path.s, path.points[:, k]) for k in range(3)])
+    frame = transport_frame(path.points, path.s, scene.clamp_frame, 0.0, s)
+    return replace(scene, clamp_point=point, clamp_frame=frame,
+                   insertion={**scene.insertion, "shift_mm": round(s, 3)})

@@ -99,11 +99,40 @@ class SweepResult:
                 "runs": [r.summary() for r in self.runs], **self.meta}
 
 
+_WORKER_SCENE: list = []
+
+
+def _init_worker(scene: NavigationScene) -> None:
+    _WORKER_SCENE[:] = [scene]
+
+
 def _one(args: tuple) -> RunResult:
-    scene, tip, mech, roll, limits, settings, mode, strategy = args
+    scene, tip, mech, roll, limits, settings, mode, strategy, pieces = args
+    scene = scene if scene is not None else _WORKER_SCENE[0]
     if mode == "strategy":
-        return strategy_run(scene, tip, mech, roll, strategy, limits, settings)
-    return push_run(scene, tip, mech, roll, limits, settings)
+        return strategy_run(scene, tip, mech, roll, strategy, limits, settings, **pieces)
+    return push_run(scene, tip, mech, roll, limits, settings, **pieces)
+
+
+def run_many(scene: NavigationScene | None, items: list[tuple], jobs: int,
+             progress: Callable[[int], None] | None = None) -> list[RunResult]:
+    """Runs of ``items`` = (scene or None, tip, mechanics, roll, limits, settings, mode,
+    strategy, wire pieces) in order; ``None`` scenes use ``scene``, which worker processes
+    receive once (the field is megabytes: it is not sent with every run)."""
+    out: list[RunResult] = []
+    if jobs <= 1 or len(items) <= 1:
+        for it in items:
+            out.append(_one((it[0] or scene, *it[1:])))
+            if progress:
+                progress(1)
+        return out
+    with ProcessPoolExecutor(max_workers=min(jobs, len(items)), initializer=_init_worker,
+                             initargs=(scene,)) as pool:
+        for r in pool.map(_one, items):
+            out.append(r)
+            if progress:
+                progress(1)
+    return out
 
 
 def default_jobs() -> int:
@@ -132,20 +161,9 @@ def roll_sweep(scene: NavigationScene, tip_points: np.ndarray, mechanics: WireMe
     """
     rolls = (np.asarray(rolls_rad, float) if rolls_rad is not None
              else np.arange(n_rolls) * (2 * np.pi / n_rolls))
-    work = [(scene, np.asarray(tip_points, float), mechanics, float(r), limits, settings,
-             mode, strategy) for r in rolls]
-    runs: list[RunResult] = []
-    if jobs <= 1 or len(work) <= 1:
-        for w in work:
-            runs.append(_one(w))
-            if progress:
-                progress(1)
-    else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(work))) as pool:
-            for r in pool.map(_one, work):
-                runs.append(r)
-                if progress:
-                    progress(1)
+    work = [(None, np.asarray(tip_points, float), mechanics, float(r), limits, settings,
+             mode, strategy, {}) for r in rolls]
+    runs = run_many(scene, work, jobs, progress)
     win = TorqueWindow(rolls, np.array([r.success for r in runs], dtype=bool))
     return SweepResult(name, runs, win)
 

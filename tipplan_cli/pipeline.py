@@ -113,6 +113,16 @@ def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
     return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)
 
 
+def with_navigation(result: PipelineResult, profile: Any, force: bool,
+                    section: dict[str, Any]) -> PipelineResult:
+    """The same plan with a ``navigation`` section in its document (sealed and compiled
+    again, so the checksum and the program cover it)."""
+    out = _finish(result.plan, profile, result.target, result.fit, force,
+                  {"navigation": section})
+    out.navigation = result.navigation
+    return out
+
+
 def infeasible_message(plan: PlanResult, target: Any = None) -> str:
     """One line: no plan stays inside, the smallest violation, what would make it fit."""
     lum = plan.lumen or {}
@@ -186,6 +196,7 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                      margin_mm: float | None = None,
                      auto_segments: tuple[int, ...] | None = None,
                      compare_unconstrained: bool = True,
+                     base_points_mm: np.ndarray | None = None,
                      **plan_options: Any) -> PipelineResult:
     """Mesh (None = bundled phantom) -> named path -> tip target -> plan -> fit check.
 
@@ -195,6 +206,10 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     ``auto_segments`` (candidate counts) the count is chosen by
     :func:`plancore.planner.choose_segments`. The fit check samples the whole wire
     (every 0.05 mm of every segment), not only the joints.
+
+    ``base_points_mm`` (m, 3) replaces the target window as the shape to plan (in the
+    target's base frame): the navigation objective plans the tip it chose this way, with
+    the lumen and the fit check as for any plan.
 
     ``anatomy_options`` go to :func:`anatomy.target_from_vessel` (``landmarks``,
     ``units``, ``coords``, ``window_end_mm``, ``centerlines``, ``backend``);
@@ -227,7 +242,8 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
             w = Wire(tip_length_mm=wire.tip_length_mm, diameter_mm=wire.diameter_mm,
                      segment_length_mm=wire.tip_length_mm / n, n_segments=n, name=wire.name)
             opts["segment_length_mm"] = wire.tip_length_mm / n
-        return plan_tip(target.base_frame_points, calibration=calibration, limits=limits,
+        goal = target.base_frame_points if base_points_mm is None else base_points_mm
+        return plan_tip(goal, calibration=calibration, limits=limits,
                         wire=w, provenance=provenance, rng=_rng(),
                         lumen=lum if with_lumen else None, free_feeds=free_feeds, **opts)
 

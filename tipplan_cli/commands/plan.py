@@ -112,6 +112,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     pl.add_argument("--effort", choices=EFFORT_MODES, default="default",
                     help="count search: default (fast), thorough (wider search, up to "
                          "about 2 s per plan), legacy (the first planner's rounding)")
+    pl.add_argument("--objective", choices=("rms", "navigate"), default="rms",
+                    help="rms: the tip closest to the target window (default); navigate: "
+                         "the tip that enters the target branch over the widest range of "
+                         "shaft rolls in simulation (candidates: the RMS plan, the helix "
+                         "family, the paper shapes; see 'plan-tip navigate')")
     pl.add_argument("--seed", type=seed_int, default=0,
                     help="seed of the random starts, an integer >= 0 (default 0)")
     pl.add_argument("--force", action="store_true",
@@ -162,8 +167,10 @@ def _segments_arg(value: str | None) -> int | str | None:
                                 ">= 1, or auto") from None
 
 
-def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
-    """Run the pipeline on the target the arguments name (the library does the work)."""
+def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None = None
+                     ) -> pipeline.PipelineResult:
+    """Run the pipeline on the target the arguments name (the library does the work);
+    ``base_points_mm`` plans that shape instead of the target window (--objective)."""
     profile, calibration, limits, overridden = _setup(args)
     force = args.force or overridden
     layout = resolve_segments(tip_length_mm=args.tip_length,
@@ -214,7 +221,8 @@ def result_from_args(args: argparse.Namespace) -> pipeline.PipelineResult:
         limits=limits, wire=wire, force=force, anatomy_options=anatomy_options,
         progress=sys.stderr.isatty(), provenance={"seed": args.seed},
         free_feeds=free_feeds, lumen=not args.no_lumen, margin_mm=args.clearance_margin,
-        auto_segments=layout.candidates if layout.auto else None, **options)
+        auto_segments=layout.candidates if layout.auto else None,
+        base_points_mm=base_points_mm, **options)
 
 
 def _send(args: argparse.Namespace, plan_path: Path) -> int:
@@ -242,6 +250,10 @@ def run(args: argparse.Namespace) -> int:
         "--target": args.target, "--vessel": args.vessel, "--landmarks": args.landmarks,
         "--centerlines": args.centerlines, "--profile": args.profile})
     result = result_from_args(args)
+    if getattr(args, "objective", "rms") == "navigate":
+        from .navigate import objective_navigate
+
+        result = objective_navigate(args, result, lambda pts: result_from_args(args, pts))
     if navigate:
         from .navigate import study_from_args
 
@@ -255,6 +267,14 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(files["plan"].read_text(encoding="utf-8"))
     else:
         print(pipeline.summary_text(result))
+        nav_plan = result.document.get("navigation")
+        if nav_plan is not None:
+            print(f"objective navigate: {nav_plan['plan_is']} chosen from "
+                  f"{len(nav_plan['candidates'])} candidates (torque window "
+                  f"{100 * nav_plan['chosen']['success_rate']:.0f}% vs "
+                  f"{100 * nav_plan['rms_optimal']['success_rate']:.0f}% for the RMS-optimal "
+                  f"plan; {nav_plan['wall_s']:.0f} s)")
+            print(f"navigate {nav_plan['instructions']}")
         if result.navigation is not None:
             from .navigate import table_text
 
