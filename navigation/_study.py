@@ -47,7 +47,8 @@ class NavigationStudy:
                          else float(np.rad2deg(tip.nominal_roll_rad)) % 360.0})
         return rows
 
-    def to_dict(self) -> dict:
+    def to_dict(self, frames: bool = True) -> dict:
+        """Every number; with ``frames`` the wire (mm, 0.01 mm) at every saved step."""
         sc = self.scene
         return {"format": "tipplan.navigation", "version": 1, "scene": {
                     "name": sc.name, "insertion": sc.insertion,
@@ -67,9 +68,21 @@ class NavigationStudy:
                           "points_mm": np.round(t.points, 4).tolist(),
                           "nominal_roll_deg": None if t.nominal_roll_rad is None
                           else round(float(np.rad2deg(t.nominal_roll_rad)) % 360.0, 2),
-                          **t.meta, **s.summary()}
+                          **t.meta, **_with_frames(s.summary(), s, frames)}
                          for t, s in zip(self.tips, self.sweeps, strict=True)],
                 "cpu_s": round(self.cpu_s, 3), "wall_s": round(self.wall_s, 3), **self.meta}
+
+
+def _with_frames(summary: dict, sweep: SweepResult, frames: bool) -> dict:
+    if frames:
+        for row, run in zip(summary["runs"], sweep.runs, strict=True):
+            row["frames"] = [{"s_mm": round(f.s, 2),
+                              "roll_deg": round(float(np.rad2deg(f.roll_rad)), 2),
+                              "wire_mm": np.round(f.wire, 2).tolist(),
+                              "contact_points_mm": np.round(f.contact_points, 2).tolist(),
+                              "contact_forces_n": np.round(f.contact_forces, 4).tolist()}
+                             for f in run.frames]
+    return summary
 
 
 _MARKS = {"wrong_branch": "w", "stalled": "s", "buckled": "b", "force_limit": "f",

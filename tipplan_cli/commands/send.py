@@ -146,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         print(_summary(program))
         if closed:
             print(_closed_loop_summary(program))
+        _navigation_advice(checked.document)
         return 0
     if not args.port:
         raise RobotError("give --port URL (e.g. /dev/ttyACM0 or socket://127.0.0.1:5555), or "
@@ -192,7 +193,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"done: job {report.job}, {len(program.steps)} steps, "
           f"{len(program.pinch_ids)} pinches, {report.reconnects} reconnect(s)"
           + (f", resumed at step {report.first_ordinal}" if report.resumed else ""))
+    _navigation_advice(checked.document)
     return 0
+
+
+def _navigation_advice(document: dict) -> None:
+    """The plan's navigation instructions (plan-tip --objective navigate), in words."""
+    nav = document.get("navigation")
+    if isinstance(nav, dict) and isinstance(nav.get("instructions"), str):
+        print(f"next: {nav['instructions']}")
 
 
 def _closed_loop_summary(program: Program) -> str:
