@@ -260,3 +260,39 @@ def _advice(chosen: Score, scene: NavigationScene, min_radius: float | None,
     return {"feasible": True, "push_roll_deg": round(total, 1),
             "window_arcs_deg": w.arcs_deg(), "window_fraction": round(w.fraction, 4),
             "expected_entry_mm": round(entry, 1), "instructions": text}
+
+
+def fitted_execution_noise(seed: int = 0) -> ExecutionNoise:
+    """The open-loop execution noise fitted to the paper's Table I (as ``plan-tip bench``
+    fits it, with 200 simulated wires and a fixed seed)."""
+    from plancore.paper_validation import fit_execution_noise, paper_table_i  # noqa: PLC0415
+
+    return fit_execution_noise(paper_table_i(), rng=np.random.default_rng(seed),
+                               n_wires=200).noise
+
+
+def choose_for_target(target, plan, mechanics: WireMechanics, *, start=None,
+                      field_source: str = "mesh", rolls: int = 12, seed: int = 0,
+                      jobs: int | None = None,
+                      noise: ExecutionNoise | None = None) -> NavigationChoice:
+    """:func:`choose_by_navigation` on an anatomy target, from its RMS-optimal ``plan``
+    (a :class:`plancore.planner.PlanResult`): the scenes, the candidates, the noise."""
+    from ._anatomy import scene_from_target  # noqa: PLC0415
+    from ._scene import shifted  # noqa: PLC0415
+
+    full = scene_from_target(target, start=start, field_source=field_source)
+    s0 = float(full.insertion["arc_mm"])
+    back = min(2.0, s0)
+    # the cheap model starts 2 mm earlier so the insertion point can move +-2 mm along
+    cheap = scene_from_target(target, start=s0 - back, field_source="centerlines")
+    cands = candidates(plan.commands, plan.predicted_points_mm, plan.global_roll_rad,
+                       plan.errors.rms, target.base_frame_points, plan.wire,
+                       plan.calibration, plan.limits)
+    route = full.route
+    beyond = route.path.radii[route.path.s > route.origin_s]
+    return choose_by_navigation(
+        cands, screen_scene=shifted(cheap, back), full_scene=full,
+        scene_factory=lambda d: shifted(cheap, back + d), calibration=plan.calibration,
+        mechanics=mechanics, noise=noise or fitted_execution_noise(), seed=seed,
+        rolls=rolls, jobs=jobs, min_lumen_radius_mm=float(beyond.min()) if len(beyond)
+        else None)

@@ -153,36 +153,17 @@ def objective_navigate(args: argparse.Namespace, result: pipeline.PipelineResult
                        replan) -> pipeline.PipelineResult:
     """``--objective navigate``: choose the tip by simulated navigation (library calls);
     ``replan(points)`` plans a given base-frame shape with the run's settings."""
-    import navigation
     import robot
-    from navigation._objective import candidates, choose_by_navigation
-    from navigation._scene import shifted
-    from plancore.paper_validation import fit_execution_noise, paper_table_i
+    from navigation._objective import choose_for_target
 
     _tips, jobs = check_navigation_args(args)
     if result.target is None:
         raise InvalidValueError("--objective navigate needs a vessel (--vessel/--path), not a "
                                 "--target point file")
     profile = robot.load_profile(args.profile)
-    target, plan = result.target, result.plan
-    full = navigation.scene_from_target(target, start=args.start, field_source=args.field)
-    s0 = float(full.insertion["arc_mm"])
-    back = min(2.0, s0)
-    # the cheap model starts 2 mm earlier so the insertion point can move +-2 mm along
-    cheap = navigation.scene_from_target(target, start=s0 - back, field_source="centerlines")
-    cands = candidates(plan.commands, plan.predicted_points_mm, plan.global_roll_rad,
-                       plan.errors.rms, target.base_frame_points, plan.wire,
-                       plan.calibration, plan.limits)
-    # the open-loop execution noise fitted to the paper's Table I (as plan-tip bench)
-    noise = fit_execution_noise(paper_table_i(), rng=np.random.default_rng(0),
-                                n_wires=200).noise
-    route = full.route
-    beyond = route.path.radii[route.path.s > route.origin_s]
-    choice = choose_by_navigation(
-        cands, screen_scene=shifted(cheap, back), full_scene=full,
-        scene_factory=lambda d: shifted(cheap, back + d), calibration=plan.calibration,
-        mechanics=profile.wire_mechanics(), noise=noise, seed=args.seed, rolls=args.rolls,
-        jobs=jobs, min_lumen_radius_mm=float(beyond.min()) if len(beyond) else None)
+    choice = choose_for_target(result.target, result.plan, profile.wire_mechanics(),
+                               start=args.start, field_source=args.field, rolls=args.rolls,
+                               seed=args.seed, jobs=jobs)
     chosen = choice.chosen.candidate
     if chosen is not choice.rms_optimal.candidate and choice.advice.get("feasible"):
         g = chosen.nominal_roll_rad
