@@ -151,14 +151,9 @@ def _fmt(values: np.ndarray) -> str:
     return " ".join(f"{v:.9g}" for v in np.asarray(values, float).ravel())
 
 
-def _quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (3, 3)."""
-    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
-    x = np.copysign(np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0, R[2, 1] - R[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2.0, R[0, 2] - R[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2.0, R[1, 0] - R[0, 1])
-    q = np.array([w, x, y, z])
-    return q / np.linalg.norm(q)
+def _axes(R: np.ndarray) -> str:
+    """MJCF ``xyaxes`` of a rotation (3, 3): its first two columns."""
+    return _fmt(np.concatenate([R[:, 0], R[:, 1]]))
 
 
 def scene_lines(scene: NavigationScene) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -176,7 +171,7 @@ def scene_walls(scene: NavigationScene, settings: FlexSettings | None = None) ->
 
 def _box_geoms(centers: np.ndarray, rotations: np.ndarray, halves: np.ndarray, extra: str
                ) -> list[str]:
-    return [f'<geom type="box" pos="{_fmt(c)}" quat="{_fmt(_quat(R))}" size="{_fmt(h)}" '
+    return [f'<geom type="box" pos="{_fmt(c)}" xyaxes="{_axes(R)}" size="{_fmt(h)}" '
             f'{extra}/>' for c, R, h in zip(centers, rotations, halves, strict=True)]
 
 
@@ -266,7 +261,7 @@ def build_model_xml(scene: NavigationScene, tip_points: np.ndarray, mechanics: W
   <worldbody>
     {chr(10).join(wall_geoms)}
     {chr(10).join(cath)}
-    <body name="base" pos="{_fmt(base_pos)}" quat="{_fmt(_quat(frame))}">
+    <body name="base" pos="{_fmt(base_pos)}" xyaxes="{_axes(frame)}">
       <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-6 1e-6 1e-6"/>
       <joint name="feed" type="slide" axis="0 0 1"/>
       <joint name="roll" type="hinge" axis="0 0 1"/>

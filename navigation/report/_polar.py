@@ -33,11 +33,14 @@ def torque_window_figure(study: NavigationStudy) -> bytes:
             ax.bar(roll, 0.8, width=width * 0.95, bottom=n_tips - i - 0.4,
                    color=_COLOURS.get(run.outcome, "#999999"), edgecolor="white",
                    linewidth=0.5)
-    ax.set_yticks(np.arange(n_tips, 0, -1))
-    ax.set_yticklabels([f"{sw.name}  {100 * sw.window.fraction:.0f}%"
-                        for sw in study.sweeps], fontsize=7)
-    ax.set_rlabel_position(90)
+    ax.set_yticks([])
     ax.set_ylim(0, n_tips + 0.6)
+    # each ring named on the 45 deg ray, on a white box (one ring per tip, outermost first)
+    for i, sw in enumerate(study.sweeps):
+        ax.text(np.deg2rad(45.0), n_tips - i, f"{sw.name}  {100 * sw.window.fraction:.0f}%",
+                fontsize=7, ha="center", va="center",
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                      "alpha": 0.85})
     ax.set_xticks(np.deg2rad(np.arange(0, 360, 30)))
     ax.set_xticklabels([f"{d}°" for d in range(0, 360, 30)], fontsize=8)
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in _COLOURS.values()]
