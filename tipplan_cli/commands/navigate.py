@@ -104,6 +104,12 @@ def table_text(study) -> str:
                      f"{row['per_roll']:<{width}}  {arcs:<22} "
                      f"{row['peak_contact_n']:7.3f} {row['peak_tip_n']:6.3f} "
                      f"{row['cpu_s']:6.1f}")
+    route = sc.route
+    beyond = route.path.radii[route.path.s > route.origin_s]
+    if len(beyond) and 2 * float(beyond.min()) <= study.mechanics.diameter_mm + 0.1:
+        lines.append(f"  warning: the {route.target_name} narrows to {2 * float(beyond.min()):.2f} "
+                     f"mm, hardly more than the wire ({study.mechanics.diameter_mm:.2f} mm): "
+                     "no tip can advance far into it")
     lines += ["  (+ success, w wrong branch, s stalled, b buckled, f tip force over the limit, "
               "l left the vessel, n not reached; rolls clockwise seen from the operator, "
               "0 = the plan's orientation)",
