@@ -57,7 +57,7 @@ class TorqueWindow:
                 run.append(i)
             elif run:
                 lo = (deg[run[0]] - step / 2) % 360.0
-                arcs.append((round(lo, 2), round((lo + step * len(run)) % 360.0, 2)))
+                arcs.append((round(float(lo), 2), round(float((lo + step * len(run)) % 360.0), 2)))
                 run = []
         return arcs
 

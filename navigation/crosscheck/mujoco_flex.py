@@ -340,6 +340,7 @@ def mujoco_push_run(scene: NavigationScene, tip_points: np.ndarray, mechanics: W
     traj: list[list[float]] = []
     first: tuple[str, str, float] | None = None
     peak, outside = 0.0, -np.inf
+    leak_at = (0, 0.0)
     for step in range(n_steps):
         data.ctrl[feed] = min(step + 1, steps_push) / steps_push * feed_total
         mujoco.mj_step(model, data)
@@ -353,9 +354,11 @@ def mujoco_push_run(scene: NavigationScene, tip_points: np.ndarray, mechanics: W
         status, where = scene.route.status(p[-1])
         if first is None and status != "en_route":
             first = (status, where["branch_name"], s_in)
-        free = p[(p - clamp) @ z > 0.0]
-        outside = max(outside, float((mechanics.radius_mm - lumen_depth(free, lines)).max(
-            initial=-np.inf)))
+        free = np.nonzero((p - clamp) @ z > 0.0)[0]
+        leak = mechanics.radius_mm - lumen_depth(p[free], lines)
+        if len(free) and leak.max() > outside:
+            outside = float(leak.max())
+            leak_at = (int(len(p) - 1 - free[int(np.argmax(leak))]), s_in)
         peak = max(peak, _wall_force(model, data, len(walls)))
     wire = data.flexvert_xpos.copy()
     status, where = scene.route.status(wire[-1])
@@ -366,7 +369,8 @@ def mujoco_push_run(scene: NavigationScene, tip_points: np.ndarray, mechanics: W
                    time.process_time() - t_cpu, time.perf_counter() - t_wall,
                    {"vertices": len(wire), "wall_pieces": len(walls),
                     "dropped_pieces": walls.dropped, "steps": n_steps, "nv": int(model.nv),
-                    "edge_strain_max": float(np.abs(edges / rest_edges - 1.0).max())})
+                    "edge_strain_max": float(np.abs(edges / rest_edges - 1.0).max()),
+                    "leak_vertex_from_distal": leak_at[0], "leak_inserted_mm": leak_at[1]})
 
 
 def _place(model, data, rest: np.ndarray, start: np.ndarray, frame: np.ndarray) -> None:
