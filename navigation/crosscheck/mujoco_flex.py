@@ -80,7 +80,7 @@ class FlexSettings:
     servo_kp_n_per_mm: float = 2000.0
     servo_kv_n_s_per_mm: float = 9.0
     servo_force_n: float = 50.0
-    sectors: int = 12
+    sectors: int = 24
     ring_mm: float = 1.0
     wall_mm: float = 1.0
     min_piece_mm: float = 0.25
