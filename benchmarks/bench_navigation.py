@@ -148,7 +148,7 @@ def _print_table(study) -> None:
     print("\n".join("  " + line for line in table_text(study).splitlines()))
 
 
-def section_comparison(profile, jobs: int) -> dict:
+def section_comparison(profile, jobs: int, start: str | None) -> dict:
     out = {}
     for path in ("ica_pcom", "ica-r_pcom-r"):
         target = anatomy.target_from_vessel(None, path=path, progress=False)
@@ -159,19 +159,37 @@ def section_comparison(profile, jobs: int) -> dict:
                                            plan.errors.rms),
             wire=plan.wire, calibration=profile.calibration(),
             limits=profile.hardware_limits(), mechanics=profile.wire_mechanics(),
-            jobs=jobs, progress=False)
-        helix = next(s for s in study.sweeps if s.name.startswith("helix"))
-        mca = sum(r.outcome == "wrong_branch" and "mca" in r.branch for r in helix.runs)
-        claim = {"helix_window": helix.window.to_dict(), "helix_into_mca_rolls": int(mca),
-                 "agrees": bool(helix.window.fraction > 0)}
-        out[path] = {**_since(t0), "table": study.table_rows(), "paper_claim": claim}
-        print(f"\n5. plan-tip navigate, {path} from the petrous ICA ({len(study.tips)} tips x 12 "
-              f"rolls, wall {out[path]['wall_s']:.0f} s)")
+            start=start, jobs=jobs, progress=False)
+        out[path] = {**_since(t0), "start": start or "path-start",
+                     "table": study.table_rows()}
+        print(f"\n5. plan-tip navigate --path {path}"
+              + (f" --from {start}" if start else "")
+              + f" ({len(study.tips)} tips x 12 rolls, wall {out[path]['wall_s']:.0f} s)")
         _print_table(study)
-        print(f"  paper's claim (helix avoids the MCA, enters the PComm for some rolls): "
-              f"helix window {100 * helix.window.fraction:.0f}%, into the MCA at {mca} of 12 "
-              f"rolls -> {'agrees' if claim['agrees'] else 'does not agree'}")
     return out
+
+
+def section_paper_claim(profile, jobs: int) -> dict:
+    """The paper's in-vitro demonstration: its +45 deg helix pushed from the petrous ICA of
+    the right side avoids the MCA and enters the PComm for some rolls."""
+    target = anatomy.target_from_vessel(None, path="ica-r_pcom-r", progress=False)
+    plan = _plan(target, profile)
+    scene = navigation.scene_from_target(target)
+    helix = navigation.comparison_tips(target.base_frame_points, plan.wire,
+                                       profile.calibration(), profile.hardware_limits(),
+                                       None, ("helix",))[0]
+    t0 = _clock()
+    sw = navigation.roll_sweep(scene, helix.points, profile.wire_mechanics(), 12, helix.name,
+                               jobs=jobs)
+    mca = sum(r.outcome == "wrong_branch" and "mca" in r.branch for r in sw.runs)
+    row = {**_since(t0), "window": sw.window.to_dict(), "into_mca_rolls": int(mca),
+           "outcomes": [r.outcome + (f" ({r.branch})" if r.outcome == "wrong_branch" else "")
+                        for r in sw.runs], "agrees": bool(sw.window.fraction > 0)}
+    print(f"\n5b. the paper's claim, ica-r_pcom-r from the petrous ICA: helix +45 deg window "
+          f"{100 * sw.window.fraction:.0f}% {sw.window.arcs_deg()}, into the MCA at {mca} of "
+          f"12 rolls -> {'agrees' if row['agrees'] else 'does not agree'}; outcomes "
+          f"{row['outcomes']}")
+    return row
 
 
 def section_crosscheck() -> dict | None:
@@ -188,23 +206,38 @@ def section_crosscheck() -> dict | None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="sections 1-3 only")
+    ap.add_argument("--sections", default="1,2,3,4,5,6",
+                    help="comma-separated section numbers to run (default all)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--start", default="catheter",
+                    help="insertion point of the comparison tables (default catheter)")
     args = ap.parse_args(argv)
     profile = robot.load_profile()
+    want = {int(x) for x in args.sections.split(",")} & ({1, 2, 3} if args.quick else set(
+        range(1, 7)))
+    out = OUT.with_name(f"bench_navigation_{'_'.join(map(str, sorted(want)))}.json") \
+        if want != set(range(1, 7)) else OUT
     results: dict = {"machine_cpus": navigation._sweep.default_jobs()}
-    results["fields"] = section_fields()
-    target = anatomy.target_from_vessel(None, path="ica_pcom", progress=False)
-    plan = _plan(target, profile)
-    scene = navigation.scene_from_target(target)
-    results["one_insertion"] = section_one_insertion(target, profile, plan, scene)
-    results["sweep"] = section_sweep(profile, plan, scene, args.jobs)
-    if not args.quick:
+    if 1 in want:
+        results["fields"] = section_fields()
+    if want & {2, 3, 4}:
+        target = anatomy.target_from_vessel(None, path="ica_pcom", progress=False)
+        plan = _plan(target, profile)
+        scene = navigation.scene_from_target(target)
+    if 2 in want:
+        results["one_insertion"] = section_one_insertion(target, profile, plan, scene)
+    if 3 in want:
+        results["sweep"] = section_sweep(profile, plan, scene, args.jobs)
+    if 4 in want:
         results["catheter_10_tips"] = section_catheter(target, profile, plan, args.jobs)
-        results["comparison"] = section_comparison(profile, args.jobs)
+    if 5 in want:
+        results["paper_claim"] = section_paper_claim(profile, args.jobs)
+        results["comparison"] = section_comparison(profile, args.jobs, args.start)
+    if 6 in want:
         results["crosscheck"] = section_crosscheck()
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(results, indent=1, default=str) + "\n", encoding="utf-8")
-    print(f"\nwrote {OUT}")
+    out.write_text(json.dumps(results, indent=1, default=str) + "\n", encoding="utf-8")
+    print(f"\nwrote {out}")
     return 0
 
 
