@@ -46,7 +46,7 @@ def _tube(name: str, rolls_deg: np.ndarray, insert_mm: float, flex: FlexSettings
     walls_cpu = time.process_time() - t
     print(f"\n{scene.name}: {len(walls)} ring pieces ({walls.dropped} cut away at junctions, "
           f"{walls_cpu:.2f} CPU s), {insert_mm:g} mm inserted")
-    head = (f"{'roll':>5} {'push_run':>22} {'production':>22} {'MuJoCo':>22} {'same':>4} "
+    head = (f"{'roll':>5} {'push_run':>27} {'production':>27} {'MuJoCo':>27} {'same':>4} "
             f"{'tip mm':>7} {'leak mm':>7} {'prod s':>6} {'MuJoCo s':>8}")
     print(head)
     print("-" * len(head))
@@ -62,7 +62,7 @@ def _tube(name: str, rolls_deg: np.ndarray, insert_mm: float, flex: FlexSettings
         pr_txt = f"{row['push_run']}@{pr.inserted_mm:.1f}"
         prod_txt = f"{row['production']}@{row['production_decided_mm'] or 0:.1f}"
         mj_txt = f"{row['mujoco']}@{row['mujoco_decided_mm'] or 0:.1f}"
-        print(f"{roll:5.0f} {pr_txt:>22} {prod_txt:>22} {mj_txt:>22} "
+        print(f"{roll:5.0f} {pr_txt:>27} {prod_txt:>27} {mj_txt:>27} "
               f"{'yes' if row['same_branch'] else 'NO':>4} {row['tip_distance_mm']:7.3f} "
               f"{row['mujoco_outside_mm']:7.3f} {row['production_cpu_s']:6.2f} "
               f"{row['mujoco_cpu_s']:8.2f}", flush=True)

@@ -187,12 +187,11 @@ def field_from_mesh(vertices: np.ndarray, faces: np.ndarray, centres: np.ndarray
     V = np.ascontiguousarray(vertices, dtype=float)
     F = np.ascontiguousarray(faces, dtype=np.int64)
     kind = igl.SIGNED_DISTANCE_TYPE_FAST_WINDING_NUMBER
-    # contact needs the field near the wall only: deeper than the bound (inside or out) the
-    # search stops at the bound, which keeps the field conservative (less room, not more)
-    # and cuts the build by a third
-    bound = OUTSIDE_MM + 1.0
-    s, *_ = igl.signed_distance(pts, V, F, sign_type=kind, lower_bound=-bound,
-                                upper_bound=bound)
+    # no search bounds: libigl's bounded query returns NaN for some points well inside them
+    s, *_ = igl.signed_distance(pts, V, F, sign_type=kind)
+    if not np.all(np.isfinite(s)):
+        raise ValueError("the signed distance to the mesh is not finite at "
+                         f"{int(np.sum(~np.isfinite(s)))} voxels; is the mesh degenerate?")
     probe = np.ascontiguousarray(np.asarray(centres, float)[:: max(len(centres) // 200, 1)])
     sp, *_ = igl.signed_distance(probe, V, F, sign_type=kind)
     # igl: negative inside an outward-facing surface; phi is positive inside

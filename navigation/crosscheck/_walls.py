@@ -3,9 +3,11 @@
 Each branch's lumen (a tube of the branch's radius around its centerline) is walled by
 boxes: ``sectors`` pieces around the circumference, one ring every ``length_mm`` along the
 centerline, ``thickness_mm`` thick, their inner faces tangent to the lumen (so the lumen is
-a polygon whose inscribed circle is the tube). Pieces that would reach into another
-branch's lumen (at a junction) are dropped, so branches stay open into each other. Pure
-numpy: no engine needed to build or check the pieces. Units: mm.
+a polygon whose inscribed circle is the tube: its corners lie ``r (1 / cos(pi / sectors) -
+1)`` outside it, 0.013 mm for r = 1.5 mm and 24 sectors). Pieces that would reach into
+another branch's lumen (at a junction) are cut down and dropped, so branches stay open into
+each other. Pure numpy (and scipy's k-d tree): no engine needed to build or check the
+pieces. Units: mm.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ class WallPieces:
     centers : (p, 3) float, mm, box centres
     rotations : (p, 3, 3) float, box axes as columns: radial (outwards), around, along
     half_sizes : (p, 3) float, mm, half extents along those axes
-    dropped : how many pieces were dropped at junctions
+    dropped : how many pieces (or parts of pieces) were dropped at junctions
     """
 
     centers: np.ndarray

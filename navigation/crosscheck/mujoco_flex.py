@@ -21,7 +21,7 @@ dependency: it is imported inside the functions here) simulates what
   the wire's material frame there).
 - **The vessel** is a wall of convex ring pieces around the scene's centerline branches
   (:func:`navigation.crosscheck._walls.ring_pieces`), pieces reaching into another
-  branch's lumen dropped at junctions; contact with friction ``mechanics.friction``.
+  branch's lumen cut down and dropped at junctions; contact friction ``mechanics.friction``.
 
 Units mm, N, s (mass in N s^2 / mm = 1000 kg); angles rad.
 """
