@@ -48,6 +48,39 @@ class LabelVolume:
         return np.linalg.norm(self.ijk_to_world[:3, :3], axis=0)
 
 
+# label values must fit a 32-bit integer (3D Slicer's label values do)
+_MAX_LABEL = 2**31 - 1
+
+
+def whole_number_labels(data: np.ndarray, source: str) -> np.ndarray:
+    """The voxels as int64 labels, refused (naming the file) when they cannot be labels.
+
+    A label map has one whole number per voxel; colour (RGB, 24-bit) or complex voxels,
+    fractions, NaN and values beyond a 32-bit integer are refused with the fix.
+    """
+    dtype = np.asarray(data).dtype
+    if dtype.names is not None or dtype.kind in "cOSUVMm":
+        kind = ("colour (RGB) voxels" if dtype.names is not None
+                else f"voxels of type {dtype}")
+        raise MeshFileError(f"label map {source}: {kind}, not one label number per voxel; "
+                            "export the segmentation as a label map (integer voxels)")
+    if dtype.kind in "iub":
+        values = np.asarray(data)
+    else:
+        values = np.asarray(data, dtype=float)
+        rounded = np.rint(values)
+        if not np.all(np.isfinite(values)) or not np.allclose(rounded, values):
+            raise MeshFileError(f"label map {source}: voxels are not whole numbers (an "
+                                "intensity image, not a segmentation?); export the "
+                                "segmentation as a label map")
+        values = rounded
+    if values.size and (values.max() > _MAX_LABEL or values.min() < -_MAX_LABEL):
+        raise MeshFileError(f"label map {source}: label values beyond +/-{_MAX_LABEL} (an "
+                            "intensity image, not a segmentation?); export the "
+                            "segmentation as a label map")
+    return values.astype(np.int64)
+
+
 def _label_listing(values: np.ndarray, counts: np.ndarray, names: dict[int, str]) -> str:
     parts = []
     for v, c in zip(values.tolist(), counts.tolist(), strict=True):
@@ -75,7 +108,7 @@ def choose_label(volume: LabelVolume, label: int | None, source: str) -> tuple[i
 
 
 def surface_from_mask(mask: np.ndarray, ijk_to_world: np.ndarray, *,
-                      smoothing_voxels: float = SMOOTHING_VOXELS
+                      smoothing_voxels: float = SMOOTHING_VOXELS, source: str = "label map"
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Closed surface of a binary mask, in world coordinates.
 
@@ -92,20 +125,32 @@ def surface_from_mask(mask: np.ndarray, ijk_to_world: np.ndarray, *,
     ----------
     mask : (i, j, k) bool
     ijk_to_world : (4, 4) float, mm
+    source : what the mask is, for the error (e.g. ``"label map seg.nii label 1"``)
 
     Returns
     -------
     vertices : (v, 3) float, mm, world axes
     faces : (f, 3) int
+
+    Raises
+    ------
+    MeshFileError
+        When the mask is empty or too thin to have a surface (a voxel, a line of voxels).
     """
     from scipy.ndimage import gaussian_filter  # noqa: PLC0415
     from skimage.measure import marching_cubes  # noqa: PLC0415 - only for label maps
 
     idx = np.argwhere(mask)
+    if len(idx) == 0:
+        raise MeshFileError(f"{source}: no voxel is set; nothing to mesh")
     lo, hi = idx.min(axis=0), idx.max(axis=0) + 1
     sub = np.pad(mask[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]], _PAD).astype(np.float32)
     if smoothing_voxels > 0:
         sub = gaussian_filter(sub, smoothing_voxels, mode="constant")
+    if not sub.max() > 0.5:  # the surface is the 0.5 level of the smoothed mask
+        raise MeshFileError(f"{source}: {len(idx)} voxel(s), too small or too thin to have a "
+                            "surface (a vessel is at least 2 voxels across); is it the "
+                            "vessel's label, and the full segmentation?")
     verts, faces, _n, _v = marching_cubes(sub, level=0.5, allow_degenerate=False)
     verts = np.asarray(verts, dtype=np.float64) + (lo - _PAD)
     if len(faces) > _DECIMATE_ABOVE_FACES:

@@ -10,7 +10,8 @@ from ._registry import RawMesh, register_reader
 
 def _raw(volume: LabelVolume, path: Path, label: int | None, reader: str) -> RawMesh:
     value, mask = choose_label(volume, label, str(path))
-    vertices, faces = surface_from_mask(mask, volume.ijk_to_world)
+    vertices, faces = surface_from_mask(mask, volume.ijk_to_world,
+                                        source=f"label map {path}, label {value}")
     sp = volume.spacing_mm
     name = f" ({volume.names[value]})" if volume.names.get(value) else ""
     note = (f"surface of label {value}{name}: {int(mask.sum())} voxels of "

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import MeshFileError
-from ._labelmap import LabelVolume, check_affine
+from ._labelmap import LabelVolume, check_affine, whole_number_labels
 
 # NIfTI xyzt_units -> mm
 _UNIT_MM = {"mm": 1.0, "meter": 1000.0, "micron": 1e-3, "unknown": 1.0}
@@ -27,15 +27,8 @@ def read_nifti_labels(path: Path) -> LabelVolume:
     data = np.squeeze(data)
     if data.ndim != 3:
         raise MeshFileError(f"label map {path}: {data.ndim}-D image; a label map is 3-D")
-    if not np.issubdtype(data.dtype, np.integer):
-        rounded = np.rint(data)
-        if not np.allclose(rounded, data):
-            raise MeshFileError(f"label map {path}: voxels are not whole numbers (an intensity "
-                                "image, not a segmentation?); export the segmentation as a "
-                                "label map")
-        data = rounded
     unit = img.header.get_xyzt_units()[0] or "unknown"
     scale = _UNIT_MM.get(unit, 1.0)
     A = np.array(img.affine, dtype=float)
     A[:3, :] *= scale
-    return LabelVolume(data.astype(np.int64), check_affine(A, str(path)), "RAS")
+    return LabelVolume(whole_number_labels(data, str(path)), check_affine(A, str(path)), "RAS")

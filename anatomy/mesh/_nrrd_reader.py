@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import MeshFileError
-from ._labelmap import LabelVolume, check_affine
+from ._labelmap import LabelVolume, check_affine, whole_number_labels
 
 _SPACES = {"left-posterior-superior": "LPS", "lps": "LPS",
            "right-anterior-superior": "RAS", "ras": "RAS"}
@@ -74,11 +74,5 @@ def read_nrrd_labels(path: Path, label: int | None = None) -> LabelVolume:
     A = np.eye(4)
     A[:3, :3] = dirs.T * scale  # column i: the step along axis i
     A[:3, 3] = np.asarray(header.get("space origin", np.zeros(3)), dtype=float) * scale
-    if not np.issubdtype(data.dtype, np.integer):
-        rounded = np.rint(data)
-        if not np.allclose(rounded, data):
-            raise MeshFileError(f"label map {path}: voxels are not whole numbers (an intensity "
-                                "image, not a segmentation?)")
-        data = rounded
-    return LabelVolume(data.astype(np.int64), check_affine(A, str(path)), _SPACES[space_name],
-                       names)
+    return LabelVolume(whole_number_labels(data, str(path)), check_affine(A, str(path)),
+                       _SPACES[space_name], names)

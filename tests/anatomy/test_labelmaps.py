@@ -153,3 +153,59 @@ def test_surface_lands_in_the_image_world(tmp_path):
         load_vessel(tmp_path / "ball.nii", label=5)
     with pytest.raises(MeshFileError, match="--label applies to label maps"):
         load_vessel(bundled_mesh_path(), label=1)
+
+
+def _cli_error(capsys, args: list[str]) -> str:
+    """Run plan-tip; it must refuse with exit 2 and exactly one error line, no traceback."""
+    from tipplan_cli.main import main
+
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    (line,) = [ln.split("\r")[-1] for ln in err.splitlines() if "error:" in ln]
+    return line
+
+
+@pytest.mark.parametrize("command", [["--out", "OUT", "--no-report"], ["ports"]])
+def test_one_voxel_mask_is_refused_in_one_line(tmp_path, capsys, command):
+    labels = np.zeros((10, 10, 10), np.uint8)
+    labels[5, 5, 5] = 1
+    save_nifti(tmp_path / "one.nii", labels, np.diag([0.5, 0.5, 0.5, 1.0]))
+    save_seg_nrrd_lps(tmp_path / "one.seg.nrrd", labels, np.diag([0.5, 0.5, 0.5, 1.0]),
+                      {1: "speck"})
+    args = [str(tmp_path / "OUT") if a == "OUT" else a for a in command]
+    for name in ("one.nii", "one.seg.nrrd"):
+        vessel = ["--vessel", str(tmp_path / name)]
+        line = _cli_error(capsys, vessel + args if args[0] != "ports" else args + vessel)
+        assert name in line and "1 voxel(s), too small or too thin" in line
+    assert not (tmp_path / "OUT" / "plan.json").exists()
+
+
+@pytest.mark.parametrize("command", [["--out", "OUT", "--no-report"], ["ports"]])
+def test_rgb_nifti_is_refused_in_one_line(tmp_path, capsys, command):
+    rgb = np.zeros((10, 10, 10), dtype=[("R", "u1"), ("G", "u1"), ("B", "u1")])
+    rgb["R"][3:7, 3:7, 3:7] = 255
+    nib.save(nib.Nifti1Image(rgb, np.diag([0.5, 0.5, 0.5, 1.0])), str(tmp_path / "rgb.nii"))
+    args = [str(tmp_path / "OUT") if a == "OUT" else a for a in command]
+    vessel = ["--vessel", str(tmp_path / "rgb.nii")]
+    line = _cli_error(capsys, vessel + args if args[0] != "ports" else args + vessel)
+    assert "rgb.nii: colour (RGB) voxels, not one label number per voxel" in line
+
+
+def test_label_values_that_cannot_be_labels(tmp_path):
+    A = np.diag([0.5, 0.5, 0.5, 1.0])
+    for name, value, dtype, says in (("nan", np.nan, np.float32, "not whole numbers"),
+                                     ("half", 1.5, np.float32, "not whole numbers"),
+                                     ("huge", 1e300, np.float64, r"beyond \+/-2147483647"),
+                                     ("complex", 1.0, np.complex64, "type complex64")):
+        data = np.zeros((8, 8, 8), dtype)
+        data[2:6, 2:6, 2:6] = value
+        nib.save(nib.Nifti1Image(data, A), str(tmp_path / f"{name}.nii"))
+        with pytest.raises(MeshFileError, match=says):
+            load_vessel(tmp_path / f"{name}.nii")
+    # whole numbers stored as floats are labels
+    data = np.zeros((20, 20, 20), np.float32)
+    data[4:16, 4:16, 4:16] = 2.0
+    nib.save(nib.Nifti1Image(data, A), str(tmp_path / "float.nii"))
+    cube = load_vessel(tmp_path / "float.nii", keep="all")
+    assert np.ptp(cube.vertices, axis=0) == pytest.approx([6.0, 6.0, 6.0], abs=0.5)
