@@ -28,7 +28,8 @@ def polygon_chord(theta: float | np.ndarray, n: int, segment_length_mm: float) -
     return np.where(np.abs(half) < 1e-12, n * segment_length_mm, c)
 
 
-def _check_chord_inputs(chord_mm: float, n: int, segment_length_mm: float) -> tuple:
+def _check_chord_inputs(chord_mm: float, n: int, segment_length_mm: float,
+                        name: str = "chord_mm") -> tuple:
     n = check_int("segments (n)", n, low=2)
     # a wire segment is millimetres long: 1e300 mm is a typo, and overflows the equation
     l = check_finite_scalar("segment_length_mm", segment_length_mm, low=0, high=1000.0,
@@ -36,15 +37,14 @@ def _check_chord_inputs(chord_mm: float, n: int, segment_length_mm: float) -> tu
     domain = (f"0 < chord < n * l = {n * l:g} mm (open interval: a straight wire or a closed "
               "loop has no unique bend)")
     try:
-        c = check_finite_scalar("chord_mm", chord_mm)
+        c = check_finite_scalar(name, chord_mm)
     except InvalidValueError:
-        raise fail("chord_mm", chord_mm, domain) from None
+        raise fail(name, chord_mm, domain) from None
     if not 0 < c < n * l:
-        raise fail("chord_mm", c, f"0 < chord < n * l = {n * l:g} mm (open interval: "
-                                  "a straight wire or a closed loop has no unique bend)")
+        raise fail(name, c, domain)
     if c < 1e-6 * n * l:  # below float resolution of the equation: no measurable chord
-        raise fail("chord_mm", c, f"a measurable chord, at least {1e-6 * n * l:.3g} mm "
-                                  f"(1e-6 of n * l = {n * l:g} mm)")
+        raise fail(name, c, f"a measurable chord, at least {1e-6 * n * l:.3g} mm "
+                            f"(1e-6 of n * l = {n * l:g} mm)")
     return c, n, l
 
 
@@ -155,7 +155,8 @@ def calibrate_from_chord(chord_mm: float, n: int, segment_length_mm: float,
                          chord_std_mm: float = 0.0) -> ChordCalibration:
     """theta_star at ``chord_mm`` and the interval that chord -/+ sigma maps to."""
     c, n, l = _check_chord_inputs(chord_mm, n, segment_length_mm)
-    sd = check_finite_scalar("chord_std_mm", chord_std_mm, low=0)
+    # a spread as large as the whole arc n l is not a measurement of one chord
+    sd = check_finite_scalar("chord_std_mm", chord_std_mm, low=0, high=n * l)
     theta = solve_chord(c, n, l)
     if sd == 0:
         return ChordCalibration(theta, theta, theta, "none", c, 0.0, n, l)
@@ -189,10 +190,10 @@ def calibrate_from_trials(chords_mm: Any, n: int, segment_length_mm: float,
     if not np.all(np.isfinite(chords)):
         raise InvalidValueError("chords_mm: every trial chord must be a finite number")
     check_finite_scalar("confidence", confidence, low=0, high=1, low_open=True, high_open=True)
+    for i, trial in enumerate(chords):  # each trial first: a typo must not become the mean
+        _check_chord_inputs(trial, n, segment_length_mm, name=f"chords_mm[{i}]")
     mean, sd = float(chords.mean()), float(chords.std(ddof=1))
     c, n, l = _check_chord_inputs(mean, n, segment_length_mm)
-    for trial in chords:
-        _check_chord_inputs(trial, n, l)
     half = float(stats.t.ppf(0.5 + confidence / 2, df=chords.size - 1)) * sd / math.sqrt(
         chords.size)
     theta = solve_chord(c, n, l)

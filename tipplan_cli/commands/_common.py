@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import sys
 from pathlib import Path
 
-from plancore import Calibration, HardwareLimits
+from plancore import Calibration, HardwareLimits, InvalidValueError
 
 
 def seed_int(text: str) -> int:
@@ -17,6 +20,51 @@ def seed_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"{value} is negative; give an integer >= 0")
     return value
+
+
+# a camera's noise per point and axis, mm: below a micrometre no camera measures a wire,
+# above a millimetre (half a segment) a frame says nothing about the bend
+CAMERA_SIGMA_RANGE_MM = (1e-4, 1.0)
+
+
+def camera_sigma_mm(text: str) -> float:
+    """argparse type of a ``--camera-sigma``: mm, within :data:`CAMERA_SIGMA_RANGE_MM`."""
+    lo, hi = CAMERA_SIGMA_RANGE_MM
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number (mm)") from None
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise argparse.ArgumentTypeError(
+            f"{text} mm is outside the plausible range {lo:g} to {hi:g} mm (a camera's noise "
+            "per point and axis; default 0.05 mm)")
+    return value
+
+
+def machine_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+def worker_count(requested: int, option: str, command: str) -> int:
+    """A process count from the command line: >= 1, and no more than this machine's CPUs
+    (more would only thrash: it is clamped to them, with a one-line warning on stderr).
+
+    Raises
+    ------
+    InvalidValueError
+        Below 1.
+    """
+    if requested < 1:
+        raise InvalidValueError(f"{option} {requested} is invalid; give 1 or more")
+    cpus = machine_cpus()
+    if requested > cpus:
+        print(f"plan-tip {command}: warning: {option} {requested} is more than the {cpus} "
+              f"CPU(s) of this machine; using {cpus}", file=sys.stderr)
+        return cpus
+    return requested
 
 
 def load_robot_setup(profile_path: Path | None):

@@ -17,7 +17,8 @@ from plancore import InvalidValueError
 from plancore.fileio import write_atomic
 
 from .. import benchsuite
-from ._common import load_robot_setup
+from ..outfolder import check_writable_dir
+from ._common import camera_sigma_mm, load_robot_setup, worker_count
 
 NAME = "bench"
 HELP = "benchmark: model round trips, simulated open-loop Table I, anatomy targets"
@@ -54,7 +55,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="instead: open vs closed loop on the same simulated wires (the paper's "
                         "shapes and phantom targets, two execution-error models); --wires "
                         "is the wires per target")
-    p.add_argument("--camera-sigma", type=float, default=0.05, metavar="MM",
+    p.add_argument("--camera-sigma", type=camera_sigma_mm, default=0.05, metavar="MM",
                    help="closed loop: camera noise per point and axis (default 0.05 mm)")
     p.add_argument("--camera-mode", choices=("3d", "plane"), default="3d",
                    help="closed loop: camera of the paper shapes (default 3d)")
@@ -75,9 +76,27 @@ def _table_json(table: Any) -> Any:
     return table.to_dict() if hasattr(table, "to_dict") else table
 
 
+def _meshes(args: argparse.Namespace) -> Path | None:
+    """The real meshes' folder: --meshes (checked), else ../shared's when present."""
+    if args.meshes is None:
+        return _default_meshes()
+    if args.closed_loop or "anatomy" not in args.parts:
+        raise InvalidValueError("--meshes is for the anatomy part (--parts anatomy, not "
+                                "--closed-loop); leave it out")
+    if not args.meshes.is_dir():
+        raise InvalidValueError(f"--meshes {args.meshes}: not a folder; give the folder of "
+                                "real meshes, or leave --meshes out for the phantom only")
+    names = sorted(benchsuite.REAL_MESH_UNITS)
+    if not any((args.meshes / n).is_file() for n in names):
+        raise InvalidValueError(f"--meshes {args.meshes}: none of the benchmark's meshes "
+                                f"({', '.join(names)}) is in it")
+    return args.meshes
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.jobs < 1 or args.seeds < 1 or args.wires < 1:
-        raise InvalidValueError("--jobs, --seeds and --wires must be >= 1")
+    if args.seeds < 1 or args.wires < 1:
+        raise InvalidValueError("--seeds and --wires must be >= 1")
+    args.jobs = worker_count(args.jobs, "--jobs", NAME)
     unknown = [s for s in args.shapes if s.lower() not in
                [x.lower() for x in benchsuite.ROUND_TRIP_SHAPES]]
     if unknown:
@@ -85,10 +104,11 @@ def run(args: argparse.Namespace) -> int:
                                 f"{' '.join(benchsuite.ROUND_TRIP_SHAPES)}")
     shapes = [next(x for x in benchsuite.ROUND_TRIP_SHAPES if x.lower() == s.lower())
               for s in args.shapes]
+    check_writable_dir(args.out, "--out")
+    meshes = _meshes(args)
     profile, calibration, limits = load_robot_setup(args.profile)
     if args.closed_loop:
         return _closed_loop(args, profile, calibration, limits)
-    meshes = args.meshes if args.meshes is not None else _default_meshes()
     anatomy_tasks = (benchsuite.anatomy_tasks(
         calibration, limits, meshes_dir=meshes,
         profile_path=None if args.profile is None else str(args.profile))
@@ -162,8 +182,6 @@ def run(args: argparse.Namespace) -> int:
 def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limits: Any) -> int:
     from .. import closed_loop_bench
 
-    if not args.camera_sigma > 0:
-        raise InvalidValueError("--camera-sigma must be > 0 (mm)")
     shapes = [s for s in args.shapes if s.lower() in ("c", "s", "angled", "hook")]
     shapes = [next(x for x in ("C", "S", "Angled", "Hook") if x.lower() == s.lower())
               for s in shapes] or ["C", "S", "Angled", "Hook"]

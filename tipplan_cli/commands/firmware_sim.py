@@ -28,7 +28,7 @@ from robot import (
     serve_tcp,
 )
 from robot._auth import SECRET_ENV, SECRET_FILE_ENV, load_secret
-from tipplan_cli.commands._common import seed_int
+from tipplan_cli.commands._common import camera_sigma_mm, seed_int
 
 NAME = "firmware-sim"
 HELP = "run the virtual robot (firmware protocol + simulated wire) on TCP or a pty"
@@ -68,7 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write every applied pinch and the wire shapes as JSON on exit")
     p.add_argument("--once", action="store_true",
                    help="exit after one job has completed (and, on TCP, the host left)")
-    p.add_argument("--camera-sigma", type=float, default=0.05, metavar="MM",
+    p.add_argument("--camera-sigma", type=camera_sigma_mm, default=0.05, metavar="MM",
                    help="its camera (for send --closed-loop --camera sim): noise per point and "
                         "axis, mm (default 0.05)")
     p.add_argument("--secret-file", type=Path, metavar="FILE",

@@ -24,6 +24,8 @@ from robot import (
 from robot._auth import SECRET_ENV, SECRET_FILE_ENV, load_secret
 from robot._link import DEFAULT_BAUD, RESTART_HINT, PortOpenError
 
+from ._common import camera_sigma_mm
+
 NAME = "send"
 HELP = "stream a plan to the shaping robot (resumes after a crash; --dry-run to check only)"
 EXAMPLES = """\
@@ -59,7 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", metavar="sim|DIR",
                    help="closed loop: 'sim' = the virtual robot's camera (plan-tip "
                         "firmware-sim serves it), or the folder a lab camera answers in")
-    p.add_argument("--camera-sigma", type=float, default=0.05, metavar="MM",
+    p.add_argument("--camera-sigma", type=camera_sigma_mm, default=0.05, metavar="MM",
                    help="closed loop: camera noise per point and axis the estimate assumes "
                         "(default 0.05 mm; a frame file may state its own)")
     p.add_argument("--camera-mode", choices=("3d", "plane"), default="3d",
@@ -231,8 +233,6 @@ def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log)
     if not args.camera:
         raise RobotError("--closed-loop needs --camera sim (the virtual robot) or --camera DIR "
                          "(the folder your camera program answers in)")
-    if not args.camera_sigma > 0:
-        raise RobotError("--camera-sigma must be > 0 (mm)")
     if args.camera == "sim":
         if not args.port.startswith("socket://"):
             raise RobotError("--camera sim works with the virtual robot on socket://HOST:PORT "
