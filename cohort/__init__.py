@@ -8,24 +8,37 @@
 
 from ._cases import MESHES, POPULATION, Case, PatientBundle, StudySettings, run_case
 from ._report import write_report
-from ._runner import StudyRun, dask_client, finished_case_ids, run_study
+from ._runner import (
+    CONNECT_TIMEOUT_S,
+    SchedulerError,
+    StudyRun,
+    check_scheduler_address,
+    dask_client,
+    finished_case_ids,
+    probe_scheduler,
+    run_study,
+)
 from ._store import check_manifest, read_jsonl, write_tables
 from ._study import DEFAULT_PATHS, manifest, mesh_cases, population_cases
 
 __all__ = [
+    "CONNECT_TIMEOUT_S",
     "DEFAULT_PATHS",
     "MESHES",
     "POPULATION",
     "Case",
     "PatientBundle",
+    "SchedulerError",
     "StudyRun",
     "StudySettings",
     "check_manifest",
+    "check_scheduler_address",
     "dask_client",
     "finished_case_ids",
     "manifest",
     "mesh_cases",
     "population_cases",
+    "probe_scheduler",
     "read_jsonl",
     "run_case",
     "run_study",

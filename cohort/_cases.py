@@ -1,8 +1,9 @@
 """The study's work items: one task per patient (its mesh) and one per patient x path.
 
 Everything here is a top-level function of picklable arguments, so that a Dask worker
-on another machine runs it from the installed ``tipplan`` package. A case never raises:
-whatever goes wrong becomes a ``status = "failed"`` row with the error.
+on another machine runs it from the installed ``tipplan`` package. A task never raises:
+whatever goes wrong becomes a ``status = "failed"`` row (or a patient bundle with an
+``error``, which fails its cases) with a one-line error naming the file.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from plancore import Calibration, HardwareLimits, Wire
+from plancore import Calibration, HardwareLimits, TipplanError, Wire
 from plancore.metrics import resample_at_arc_length, shape_errors
 from plancore.standard_tips import (
     DENSE_SPACING_MM,
@@ -90,6 +91,7 @@ class PatientBundle:
     markups : landmarks (.mrk.json text; empty for real meshes)
     centerlines_csv : the patient's centerline network (line_id,x,y,z,radius), extracted
         once here so that every path of the patient uses the same network
+    error : why the patient could not be built (one line), or ""; its cases fail with it
     """
 
     row: dict[str, Any]
@@ -97,6 +99,18 @@ class PatientBundle:
     markups: str
     centerlines_csv: str
     checks: dict[str, Any] = field(default_factory=dict)
+    error: str = ""
+
+
+def error_line(exc: BaseException) -> str:
+    """One line for a failed row: the message of an input error (it names the file and
+    the fix); for anything else also its type and where it was raised."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, TipplanError):
+        return text
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno})" if tb else ""
+    return f"{type(exc).__name__}: {text}{where}"
 
 
 def _extract_centerlines(mesh_path: Path, first_path: str, landmarks: str | None,
@@ -105,39 +119,46 @@ def _extract_centerlines(mesh_path: Path, first_path: str, landmarks: str | None
 
     target = anatomy.target_from_vessel(mesh_path, path=first_path, landmarks=landmarks,
                                         units=units, progress=False)
-    out = mesh_path.with_name(mesh_path.stem + "_centerlines.csv")
-    anatomy.write_centerlines_csv(out, target.centerlines)
-    return out.read_text(encoding="utf-8")
+    with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
+        out = Path(tmp) / "centerlines.csv"
+        anatomy.write_centerlines_csv(out, target.centerlines)
+        return out.read_text(encoding="utf-8")
 
 
 def build_population_patient(seed: int, index: int, first_path: str) -> PatientBundle:
     """Draw and mesh population patient ``index`` (:func:`anatomy.population.sample_patient`)
-    and extract its centerlines (inlet at ``first_path``'s start)."""
+    and extract its centerlines (inlet at ``first_path``'s start); never raises (a
+    failure is the bundle's ``error``)."""
     from anatomy.population import sample_patient  # noqa: PLC0415 - worker side
 
-    t0 = time.perf_counter()
-    patient, mesh = sample_patient(seed, index)
-    stl, marks = mesh.stl_bytes(), mesh.markups_json()
-    t1 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
-        path = Path(tmp) / f"{patient.patient_id}.stl"
-        path.write_bytes(stl)
-        path.with_suffix(".mrk.json").write_text(marks, encoding="utf-8")
-        cl = _extract_centerlines(path, first_path, None, "mm")
+    row = {"patient_id": f"p{index:04d}", "patient_index": index}
+    try:
+        t0 = time.perf_counter()
+        patient, mesh = sample_patient(seed, index)
+        stl, marks = mesh.stl_bytes(), mesh.markups_json()
+        t1 = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
+            path = Path(tmp) / f"{patient.patient_id}.stl"
+            path.write_bytes(stl)
+            path.with_suffix(".mrk.json").write_text(marks, encoding="utf-8")
+            cl = _extract_centerlines(path, first_path, None, "mm")
+    except Exception as exc:  # noqa: BLE001 - recorded; the patient's cases fail with it
+        return PatientBundle(row, b"", "", "", error=f"patient {index}: {error_line(exc)}")
     checks = {**mesh.checks, "time_mesh_s": t1 - t0,
               "time_centerlines_s": time.perf_counter() - t1}
     return PatientBundle(patient.row(), stl, marks, cl, checks)
 
 
 def build_mesh_patient(case: Case) -> PatientBundle:
-    """A real mesh's centerlines (the mesh stays at its path, read by the path tasks)."""
+    """A real mesh's centerlines (the mesh stays at its path, read by the path tasks);
+    never raises (a failure is the bundle's ``error``, naming the file)."""
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
-        link = Path(tmp) / Path(case.mesh).name
-        link.symlink_to(Path(case.mesh))
-        cl = _extract_centerlines(link, case.path, case.landmarks, case.units)
     row = {"patient_id": case.patient_id, "mesh": case.mesh, "landmarks": case.landmarks,
            "units": case.units}
+    try:
+        cl = _extract_centerlines(Path(case.mesh), case.path, case.landmarks, case.units)
+    except Exception as exc:  # noqa: BLE001 - recorded; the patient's cases fail with it
+        return PatientBundle(row, b"", "", "", error=error_line(exc))
     return PatientBundle(row, b"", "", cl, {"time_centerlines_s": time.perf_counter() - t0})
 
 
@@ -244,18 +265,9 @@ def score_case(case: Case, settings: StudySettings, mesh_path: Path,
     return row
 
 
-def run_case(case: Case, settings: StudySettings, bundle: PatientBundle | None = None
-             ) -> dict[str, Any]:
-    """One study row for ``case`` (``status`` "ok" or "failed" with ``error``).
-
-    ``bundle``: the patient's surface (population) and centerlines; without one the
-    case extracts the centerlines itself.
-    """
-    t0 = time.perf_counter()
-    row: dict[str, Any] = {"case_id": case.case_id, "source": case.source,
-                           "patient_id": case.patient_id, "patient_index": case.patient_index,
-                           "path": case.path, "path_type": case.path_type, "side": case.side}
-    row.update(_side_columns(bundle, case))
+def _scored(case: Case, settings: StudySettings, bundle: PatientBundle | None
+            ) -> dict[str, Any]:
+    """:func:`score_case` with ``status``, or ``status`` "failed" and a one-line error."""
     try:
         with tempfile.TemporaryDirectory(prefix="tipplan-cohort-") as tmp:
             if case.mesh is not None:
@@ -268,12 +280,28 @@ def run_case(case: Case, settings: StudySettings, bundle: PatientBundle | None =
             if bundle is not None and bundle.centerlines_csv:
                 centerlines = Path(tmp) / "centerlines.csv"
                 centerlines.write_text(bundle.centerlines_csv, encoding="utf-8")
-            row.update(score_case(case, settings, mesh_path, centerlines))
-        row.update({"status": "ok", "error": ""})
+            return {**score_case(case, settings, mesh_path, centerlines), "status": "ok",
+                    "error": ""}
     except Exception as exc:  # noqa: BLE001 - a failed case is recorded, the study goes on
-        tb = traceback.extract_tb(exc.__traceback__)
-        where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno})" if tb else ""
-        row.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}{where}"})
+        return {"status": "failed", "error": error_line(exc)}
+
+
+def run_case(case: Case, settings: StudySettings, bundle: PatientBundle | None = None
+             ) -> dict[str, Any]:
+    """One study row for ``case`` (``status`` "ok" or "failed" with ``error``).
+
+    ``bundle``: the patient's surface (population) and centerlines; without one the
+    case extracts the centerlines itself.
+    """
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"case_id": case.case_id, "source": case.source,
+                           "patient_id": case.patient_id, "patient_index": case.patient_index,
+                           "path": case.path, "path_type": case.path_type, "side": case.side}
+    if bundle is not None and bundle.error:  # the patient failed: so do its cases
+        row.update({"status": "failed", "error": bundle.error})
+    else:
+        row.update(_side_columns(bundle, case))
+        row.update(_scored(case, settings, bundle))
     import socket  # noqa: PLC0415
 
     row.update({"time_total_s": time.perf_counter() - t0, "host": socket.gethostname()})

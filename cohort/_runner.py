@@ -9,6 +9,7 @@ submitted again, so an interrupted study resumes where it stopped.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import sys
 import time
@@ -18,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from plancore import TipplanError
+
 from ._cases import (
     POPULATION,
     Case,
@@ -25,11 +28,73 @@ from ._cases import (
     StudySettings,
     build_mesh_patient,
     build_population_patient,
+    error_line,
 )
 from ._cases import run_case as _run_case
 from ._store import CASES, PATIENTS, Journal, read_jsonl, write_tables
 
 FLUSH_EVERY_S = 10.0
+# how long a scheduler may take to answer a new connection (its handshake), s
+CONNECT_TIMEOUT_S = 30.0
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+class SchedulerError(TipplanError):
+    """A ``--scheduler`` address is malformed, unreachable or does not answer."""
+
+
+def check_scheduler_address(address: str) -> str:
+    """``address`` if it is ``SCHEME://HOST:PORT`` (tcp, tls, ws, wss, ucx) or ``inproc://..``.
+
+    Raises
+    ------
+    SchedulerError
+        Naming what is missing (the scheme, the host, a port number 1..65535).
+    """
+    text = str(address).strip()
+    hint = "give tcp://HOST:PORT (a Dask scheduler listens on port 8786 by default)"
+    scheme, sep, rest = text.partition("://")
+    if not sep or (scheme not in _SCHEMES and scheme != "inproc"):
+        raise SchedulerError(f"--scheduler {address!r} is not a scheduler address; {hint}")
+    if scheme == "inproc":
+        return text
+    host, colon, port = rest.rpartition(":")
+    if not colon or not host or "/" in rest:
+        raise SchedulerError(f"--scheduler {address!r} has no port; {hint}")
+    if not (port.isdigit() and 1 <= int(port) <= 65535):
+        raise SchedulerError(f"--scheduler {address!r}: port {port!r} is not a number in "
+                             f"1..65535; {hint}")
+    return text
+
+
+def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Connect to ``address`` and complete the Dask handshake within ``timeout_s`` seconds.
+
+    ``distributed.Client`` waits without bound for a listener that accepts the connection
+    and never speaks; this bounds that wait before a client is made.
+
+    Raises
+    ------
+    SchedulerError
+        Unreachable, refused, or no handshake within ``timeout_s``.
+    """
+    from distributed.comm import connect  # noqa: PLC0415
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=timeout_s)
+        await comm.close()
+
+    try:
+        asyncio.run(asyncio.wait_for(handshake(), timeout_s))
+    except TimeoutError:
+        raise SchedulerError(f"--scheduler {address}: no Dask handshake within "
+                             f"{timeout_s:g} s (something accepted the connection but did "
+                             "not answer, or nothing listens); check the address and that "
+                             "'dask scheduler' runs there (--connect-timeout S waits longer)"
+                             ) from None
+    except (OSError, ValueError) as exc:
+        raise SchedulerError(f"--scheduler {address}: cannot connect ({exc}); check the "
+                             "address and that 'dask scheduler' runs there") from None
 
 
 @dataclass
@@ -63,17 +128,21 @@ class StudyRun:
 
 def patient_row(bundle: PatientBundle) -> dict[str, Any]:
     """The parameter row of a built patient (a tiny task, so the mesh stays on the worker)."""
-    return {**bundle.row, **{f"mesh_{k}": v for k, v in bundle.checks.items()}}
+    error = {"error": bundle.error} if bundle.error else {}
+    return {**bundle.row, **{f"mesh_{k}": v for k, v in bundle.checks.items()}, **error}
 
 
 @contextmanager
-def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
-    """A ``distributed.Client``: on ``scheduler``, or on a new local cluster of ``workers``
-    single-threaded worker processes (closed on exit)."""
+def dask_client(scheduler: str | None, workers: int,
+                connect_timeout_s: float = CONNECT_TIMEOUT_S) -> Iterator[Any]:
+    """A ``distributed.Client``: on ``scheduler`` (which must answer within
+    ``connect_timeout_s`` s, :func:`probe_scheduler`), or on a new local cluster of
+    ``workers`` single-threaded worker processes (closed on exit)."""
     from distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler:
-        with Client(scheduler, timeout=30) as client:
+        probe_scheduler(check_scheduler_address(scheduler), connect_timeout_s)
+        with Client(scheduler, timeout=connect_timeout_s) as client:
             yield client
         return
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -92,7 +161,7 @@ def _failed_row(case: Case, exc: BaseException) -> dict[str, Any]:
     return {"case_id": case.case_id, "source": case.source, "patient_id": case.patient_id,
             "patient_index": case.patient_index, "path": case.path,
             "path_type": case.path_type, "side": case.side, "status": "failed",
-            "error": f"{type(exc).__name__}: {exc}"}
+            "error": error_line(exc)}
 
 
 def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
@@ -104,7 +173,8 @@ def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
 
 def run_study(cases: list[Case], settings: StudySettings, out: Path, *,
               scheduler: str | None = None, workers: int = 2, progress: bool = True,
-              retry_failed: bool = False) -> StudyRun:
+              retry_failed: bool = False,
+              connect_timeout_s: float = CONNECT_TIMEOUT_S) -> StudyRun:
     """Run every case not yet in ``out``'s journal; journal and tabulate as they arrive.
 
     Parameters
@@ -116,6 +186,7 @@ def run_study(cases: list[Case], settings: StudySettings, out: Path, *,
     workers : local cluster size (ignored with ``scheduler``)
     progress : a progress bar on stderr
     retry_failed : submit failed cases again
+    connect_timeout_s : how long ``scheduler`` may take to answer, s
     """
     from distributed import as_completed  # noqa: PLC0415
 
@@ -133,7 +204,7 @@ def run_study(cases: list[Case], settings: StudySettings, out: Path, *,
     n_workers = 0
     bar = _progress_bar(len(cases), before, progress)
     try:
-        with dask_client(scheduler, workers) as client:
+        with dask_client(scheduler, workers, connect_timeout_s) as client:
             if not scheduler:
                 client.wait_for_workers(workers, timeout=120)
             n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
@@ -178,7 +249,7 @@ def run_study(cases: list[Case], settings: StudySettings, out: Path, *,
                     try:
                         prow = fut.result()
                     except Exception as exc:  # noqa: BLE001 - recorded, cases fail with it
-                        prow = {"patient_id": item, "error": f"{type(exc).__name__}: {exc}"}
+                        prow = {"patient_id": item, "error": error_line(exc)}
                     patients[item] = prow
                     patients_j.append(prow)
                     continue

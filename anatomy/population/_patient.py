@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cache
 from typing import Any
 
 import numpy as np
 
+from .._errors import LandmarkError
 from ..mesh._ports import boundary_loops, describe_loop
+from ..paths import parse_path_name, port_number
 from ..phantom._build import binary_stl, markups_json, open_ends, union_surface
 from ..phantom._layout import Layout
 from ._distributions import (
@@ -18,7 +22,13 @@ from ._distributions import (
     SIPHON_FREQUENCIES,
     draw_categorical,
 )
-from ._layout import EXPECTED_PORTS, InvalidAnatomyError, population_layout
+from ._layout import (
+    EXPECTED_PORTS,
+    InvalidAnatomyError,
+    phantom_parameters,
+    phantom_shared_parameters,
+    population_layout,
+)
 
 # landmarks that sit at an open vessel end (the others are inside the lumen)
 PORT_LANDMARKS = ("ica", "mca", "aca", "pca", "ophthalmic", "acha", "ica-r", "mca-r",
@@ -197,6 +207,38 @@ def sample_patient(seed: int, index: int, *, build_mesh: bool = True,
         return patient, mesh
     raise RuntimeError(f"patient {index} (seed {seed}): no valid anatomy in {max_attempts} "
                        f"draws; last reasons: {'; '.join(reasons[-3:])}")
+
+
+@cache
+def landmark_names() -> tuple[str, ...]:
+    """The landmarks every virtual patient has (one layout builds them all), sorted."""
+    layout, _ = population_layout(phantom_parameters(), phantom_parameters(),
+                                  phantom_shared_parameters())
+    return tuple(sorted(layout.landmarks))
+
+
+def check_path_names(paths: Sequence[str]) -> None:
+    """Refuse, before any patient is built, a path that no virtual patient has.
+
+    Each end must be a landmark of :func:`landmark_names` or a port ``port0`` ..
+    ``port12`` (the population's 13 open ends).
+
+    Raises
+    ------
+    PathNameError
+        A malformed name (:func:`anatomy.paths.parse_path_name`).
+    LandmarkError
+        An end the population does not have.
+    """
+    names = landmark_names()
+    for path in paths:
+        for end in parse_path_name(path):
+            k = port_number(end)
+            if end in names or (k is not None and 0 <= k < EXPECTED_PORTS):
+                continue
+            raise LandmarkError(f"unknown landmark {end!r} in --paths {path}; the virtual "
+                                f"population has: {', '.join(names)}; ports: port0.."
+                                f"port{EXPECTED_PORTS - 1}")
 
 
 def write_patient(mesh: PatientMesh, out_dir) -> dict[str, Any]:
