@@ -15,7 +15,15 @@ from .kinematics import (
     forward_points_bend_vectors,
 )
 from .metrics import ShapeErrors, arc_length, resample_at_arc_length, shape_errors
-from .plandoc import PlanFormatError, dumps_plan, loads_plan, plan_checksum, seal, verify
+from .plandoc import (
+    PlanFormatError,
+    check_agreement,
+    dumps_plan,
+    loads_plan,
+    plan_checksum,
+    seal,
+    verify,
+)
 from .process import simulate_shaping
 from .shapes import SHAPE_NAMES, paper_shape
 from .types import Calibration, CommandSequence, HardwareLimits, Wire
@@ -43,6 +51,7 @@ __all__ = [
     "bend_matrix_from_vector",
     "bend_vectors_to_commands",
     "chain_points",
+    "check_agreement",
     "commands_to_bend_vectors",
     "dumps_plan",
     "forward_points",

@@ -17,6 +17,12 @@ Required top-level fields (version 1):
 
 Planners add ``predicted_points_mm``, ``errors``, ``solver``, ``target`` and so on;
 the robot package adds ``profile``. Any extra field is covered by the checksum.
+
+Fields stored twice (degrees beside radians, the segment count in several places, the
+feeds report beside the commands, the predicted shape and its errors, the fit check's
+verdict beside its clearances) must agree: :func:`check_agreement` refuses a plan whose
+copies disagree, naming the field (:mod:`plancore._agreement` lists them). The commands
+and the calibration are the source of truth; the rest is checked against them.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import hashlib
 import json
 from typing import Any
 
+from ._agreement import disagreement
 from ._errors import TipplanError
 
 PLAN_FORMAT = "tipplan.plan"
@@ -101,6 +108,22 @@ def verify(document: dict[str, Any]) -> dict[str, Any]:
         raise PlanFormatError(
             f"plan: checksum mismatch (stored {stored[:12]}..., content {actual[:12]}...): "
             "the file was corrupted or edited by hand; re-plan or re-export it")
+    return document
+
+
+def check_agreement(document: dict[str, Any]) -> dict[str, Any]:
+    """Refuse a plan whose fields stored twice disagree; return the document unchanged.
+
+    Raises
+    ------
+    PlanFormatError
+        Naming the field, its value and the copy it disagrees with.
+    """
+    msg = disagreement(document)
+    if msg:
+        raise PlanFormatError(f"plan refused: {msg}; the plan stores this twice and both "
+                              "must agree (a hand edit of one copy does not change the "
+                              "other): re-plan or re-export it")
     return document
 
 

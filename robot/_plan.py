@@ -8,6 +8,9 @@ Refusals, each with a message naming the reason and the fix:
   which turns the refusal into a warning;
 - the commands are outside what the loaded profile can execute (pinch count, feed
   range): never overridable, the hardware cannot do it;
+- fields the plan stores twice disagree (degrees and radians, continuous and on-grid
+  feeds, counts in two places, the predicted shape and its errors, ...:
+  :func:`plancore.plandoc.check_agreement`): never overridable;
 - the plan as a whole does not fit its wire or the robot: a segment count other than
   the wire's, feeds adding up to more than the shapeable tip, a roll beyond
   :data:`MAX_ABS_ROLL_TURNS` turns (float precision would then decide the executed
@@ -27,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from plancore import Calibration, CommandSequence, HardwareLimits, Wire
-from plancore.plandoc import loads_plan, verify
+from plancore.plandoc import check_agreement, loads_plan, verify
 
 from ._errors import PlanRefusedError
 from ._profile import PinchLevel, RobotProfile
@@ -92,6 +95,8 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
         Another profile or calibration, a penetrating tip or a plan marked as not
         staying inside the vessel (its ``lumen`` not feasible) (unless ``force``), or
         commands outside the limits or not fitting the wire.
+    plancore.PlanFormatError
+        Also when fields stored twice disagree (:func:`plancore.plandoc.check_agreement`).
     """
     verify(document)
     try:
@@ -129,6 +134,7 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     if whole:
         raise PlanRefusedError(f"plan refused: {whole}; re-plan it (a plan edited by hand "
                                "and re-sealed is still checked as a whole)")
+    check_agreement(document)
     return CheckedPlan(document=document, wire=wire, calibration=calibration,
                        limits=limits, commands=commands, pinch_level=level,
                        warnings=tuple(mismatches))

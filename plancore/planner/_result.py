@@ -11,7 +11,7 @@ import numpy as np
 
 from .._errors import InvalidValueError
 from ..metrics import ShapeErrors
-from ..plandoc import CHECKSUM_FIELD, PlanFormatError, seal, verify
+from ..plandoc import CHECKSUM_FIELD, PlanFormatError, check_agreement, seal, verify
 from ..types import Calibration, CommandSequence, HardwareLimits, Wire
 from ._align import Alignment
 
@@ -261,9 +261,10 @@ class PlanResult:
         Raises
         ------
         PlanFormatError
-            Malformed, wrong version, checksum mismatch, or planner fields missing.
+            Malformed, wrong version, checksum mismatch, planner fields missing, or
+            fields stored twice that disagree.
         """
-        doc = verify(document)
+        doc = check_agreement(verify(document))
         try:
             e = doc["errors"]
             errors = ShapeErrors(np.array(e["per_point_mm"], dtype=float), float(e["min_mm"]),

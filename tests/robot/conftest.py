@@ -20,10 +20,11 @@ class PlanBuilder:
         self.profile = profile
 
     def doc(self, commands: plancore.CommandSequence, robot_profile: RobotProfile | None = None,
-            **extra) -> dict:
-        """A sealed plan for ``robot_profile`` (its limits and default calibration)."""
+            calibration: plancore.Calibration | None = None, **extra) -> dict:
+        """A sealed plan for ``robot_profile`` (its limits and, unless ``calibration`` is
+        given, its default calibration), its predicted shape made with that calibration."""
         prof = robot_profile or self.profile
-        cal = prof.calibration()
+        cal = prof.calibration() if calibration is None else calibration
         # a wire whose shapeable tip holds the feeds (send checks the plan as a whole)
         wire = plancore.Wire(tip_length_mm=max(20.0, 2.0 * commands.n, sum(commands.feeds_mm)),
                              segment_length_mm=2.0, n_segments=commands.n)

@@ -118,11 +118,10 @@ def test_declined_confirmation_stops_before_the_first_bend_then_resumes(plan_fil
 def test_send_refuses_a_plan_for_another_calibration_before_any_motion(build, tmp_path, capsys,
                                                                        tcp_robot):
     url, fw, hw = tcp_robot
-    doc = build.doc(plancore.paper_shape("C"))
-    body = {k: v for k, v in doc.items() if k != "sha256"}
-    body["calibration"] = plancore.Calibration.from_degrees(6.89).to_dict()
+    doc = build.doc(plancore.paper_shape("C"),
+                    calibration=plancore.Calibration.from_degrees(6.89))
     path = tmp_path / "other.json"
-    path.write_text(plancore.dumps_plan(body), encoding="utf-8")
+    path.write_text(plancore.dumps_plan(doc), encoding="utf-8")
     line = _one_line_error(capsys, 2, main(["send", str(path), "--port", url, "--yes"]))
     assert "calibration" in line and "--force" in line
     assert fw.session is None and hw.pinches == []

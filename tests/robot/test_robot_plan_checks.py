@@ -37,9 +37,8 @@ def test_plan_with_other_hardware_limits_is_refused(build, profile):
 
 
 def test_plan_with_another_calibration_is_refused(build, profile):
-    doc = dict(build.doc(plancore.paper_shape("C")))
-    doc["calibration"] = plancore.Calibration.from_degrees(6.89).to_dict()
-    doc = seal({k: v for k, v in doc.items() if k != "sha256"})
+    doc = build.doc(plancore.paper_shape("C"),
+                    calibration=plancore.Calibration.from_degrees(6.89))
     with pytest.raises(PlanRefusedError, match=r"calibration \(theta\* = 6.8900 deg"):
         check_plan(doc, profile)
     forced = check_plan(doc, profile, force=True)
