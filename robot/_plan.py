@@ -134,7 +134,7 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     if whole:
         raise PlanRefusedError(f"plan refused: {whole}; re-plan it (a plan edited by hand "
                                "and re-sealed is still checked as a whole)")
-    check_agreement(document)
+    check_agreement(document)  # never overridable either
     return CheckedPlan(document=document, wire=wire, calibration=calibration,
                        limits=limits, commands=commands, pinch_level=level,
                        warnings=tuple(mismatches))
