@@ -6,7 +6,7 @@ window, base frame and fit check (:mod:`anatomy.target`), and the bundled Circle
 Willis phantom (:mod:`anatomy.phantom`). Units: mm inside. Imports plancore, never robot.
 """
 
-from ._api import DEFAULT_PATH, AnatomyTarget, target_from_vessel
+from ._api import DEFAULT_PATH, AnatomyTarget, landmark_problems, target_from_vessel
 from ._errors import (
     AnatomyError,
     BackendUnavailableError,
@@ -53,6 +53,7 @@ __all__ = [
     "WallDistance",
     "extract_centerlines",
     "fit_check",
+    "landmark_problems",
     "load_landmarks",
     "lumen_for_target",
     "load_vessel",

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._errors import CenterlineError
+from ._errors import CenterlineError, NoPathError
 from .centerlines import (
     CenterlineNetwork,
     extract_centerlines,
@@ -17,11 +17,13 @@ from .centerlines import (
 from .centerlines._smooth import resample
 from .mesh import VesselMesh, load_vessel, mesh_stem
 from .paths import (
+    NAME_RE,
     Landmarks,
     NamedPath,
     end_points,
     landmarks_beside,
     load_landmarks,
+    locate_landmark,
     resolve_named_path,
 )
 from .target import (
@@ -137,6 +139,68 @@ def _progress(enabled: bool):
                 disable=None if enabled else True, leave=False)
 
 
+def _network(vessel: VesselMesh, marks: Landmarks | None, start: np.ndarray,
+             start_port: int | None, mesh_path: Path, *, centerlines: str | Path | None,
+             backend: str, units: str, progress: bool) -> CenterlineNetwork:
+    """The centerlines planning uses: read, or extracted with the inlet at ``start``."""
+    inlet = start_port if start_port is not None else _inlet_near(start, vessel)
+    seeds = None
+    if len(vessel.ports) < 2:
+        if marks is None:
+            raise CenterlineError(f"{mesh_path}: the mesh has {len(vessel.ports)} open end(s); "
+                                  "give landmarks at the vessel ends (--landmarks) so the "
+                                  "centerlines have end points")
+        # the path's start first: the minimal paths grow from the first seed
+        seeds = [start] + [q for q in marks.points.values() if not np.allclose(q, start)]
+    if centerlines is not None:
+        return read_centerlines(centerlines, units=units, ports=vessel.ports, inlet=inlet)
+    return extract_centerlines(vessel, backend=backend, inlet=inlet, seeds=seeds,
+                               progress=progress)
+
+
+def _snap_note(vessel: VesselMesh, marks: Landmarks | None) -> str:
+    """What may explain a landmark outside the vessel (dropped pieces, axes, units)."""
+    note = ""
+    if vessel.report.dropped_faces:
+        note = (f" (the mesh had {vessel.report.components} disconnected pieces and only "
+                "the largest is used)")
+    return note + ("" if marks is None else marks.hint())
+
+
+def landmark_problems(vessel: VesselMesh, marks: Landmarks,
+                      network: CenterlineNetwork | None = None, *,
+                      mesh_path: str | Path | None = None, backend: str = "voronoi",
+                      units: str = "mm", progress: bool = False) -> dict[str, str]:
+    """What planning would refuse of each landmark, as planning words it.
+
+    A landmark a path cannot name (letters, digits and '-' only), or one outside the
+    vessel (:func:`anatomy.paths.locate_landmark`, the check :func:`target_from_vessel`
+    makes of a path's ends). ``network`` defaults to the centerlines planning would
+    extract (inlet at ``ica``, else the first landmark).
+
+    Returns
+    -------
+    dict of landmark name -> one-line reason (only the refused ones)
+    """
+    problems: dict[str, str] = {}
+    for name in marks.points:
+        if not NAME_RE.match(name):
+            problems[name] = (f"landmark {name!r} of {marks.source}: a --path cannot name it "
+                              "(names are letters, digits and '-'); rename it in the file")
+    if network is None:
+        start = marks.points.get("ica", next(iter(marks.points.values())))
+        network = _network(vessel, marks, start, None, Path(mesh_path or vessel.source),
+                           centerlines=None, backend=backend, units=units,
+                           progress=progress)
+    note = _snap_note(vessel, marks)
+    for name, point in marks.points.items():
+        try:
+            locate_landmark(network, name, point, note=note)
+        except NoPathError as exc:
+            problems.setdefault(name, str(exc))
+    return problems
+
+
 def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_PATH,
                        landmarks: str | Path | Landmarks | None = None, units: str = "mm",
                        coords: str | None = None, window_end_mm: float | None = None,
@@ -186,27 +250,11 @@ def target_from_vessel(mesh_path: str | Path | None = None, path: str = DEFAULT_
         # check the names before the long step
         ends = end_points(path, marks, vessel.ports, mesh_name)
         (_a, pa, ka) = ends[0]
-        inlet = ka if ka is not None else _inlet_near(pa, vessel)
-        seeds = None
-        if len(vessel.ports) < 2:
-            if marks is None:
-                raise CenterlineError(f"{mesh_path}: the mesh has {len(vessel.ports)} open end(s); "
-                                      "give landmarks at the vessel ends (--landmarks) so the "
-                                      "centerlines have end points")
-            # the path's start first: the minimal paths grow from the first seed
-            seeds = [pa] + [q for q in marks.points.values() if not np.allclose(q, pa)]
-        if centerlines is not None:
-            network = read_centerlines(centerlines, units=units, ports=vessel.ports, inlet=inlet)
-        else:
-            network = extract_centerlines(vessel, backend=backend, inlet=inlet, seeds=seeds,
-                                          progress=progress)
+        network = _network(vessel, marks, pa, ka, mesh_path, centerlines=centerlines,
+                           backend=backend, units=units, progress=progress)
         bar.update(1)
-        dropped = ""
-        if vessel.report.dropped_faces:
-            dropped = (f" (the mesh had {vessel.report.components} disconnected pieces and only "
-                       "the largest is used)")
         named = resolve_named_path(network, path, marks, vessel.ports, mesh_name=mesh_name,
-                                   dropped_note=dropped)
+                                   dropped_note=_snap_note(vessel, marks))
         raw_path = named.path
         named = replace(named, path=smooth_path(raw_path))
         win = tip_window(named.path, tip_length_mm=tip_length_mm, window_end_mm=window_end_mm,

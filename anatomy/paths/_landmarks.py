@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,10 +19,12 @@ import numpy as np
 from .._errors import CoordinateSystemError, LandmarkError
 from ..mesh import convert_points, normalize_system, unit_scale
 
-NAME_RE = re.compile(r"^[A-Za-z0-9-]+$")
 BESIDE_SUFFIXES = (".mrk.json", ".landmarks.json")
 # what 3D Slicer assumes when a markups file has no coordinateSystem
 MRK_DEFAULT_SYSTEM = "LPS"
+# landmarks of a vessel tree are millimetres to centimetres apart; all of them within
+# this (mm) is a file in metres read as mm
+MIN_SPAN_MM = 1.0
 _MRK_UNITS = {"mm": "mm", "cm": "cm", "m": "m"}
 
 
@@ -33,11 +34,21 @@ class Landmarks:
 
     points : name (lower case) -> (3,) float, mm
     source : file they came from; file_system : axes the file used
+    system_stated : False when a markups file gave no coordinateSystem (LPS assumed)
     """
 
     points: dict[str, np.ndarray] = field(default_factory=dict)
     source: str = ""
     file_system: str = ""
+    system_stated: bool = True
+
+    def hint(self) -> str:
+        """What may have put a landmark outside the vessel, for the refusal ('' if nothing
+        stands out): a markups file that states no coordinate system."""
+        if self.system_stated:
+            return ""
+        return (f"; {self.source} states no coordinateSystem, so {MRK_DEFAULT_SYSTEM} was "
+                "assumed as 3D Slicer does")
 
     def names(self) -> list[str]:
         return list(self.points)
@@ -84,7 +95,8 @@ def load_landmarks(path: str | Path, *, mesh_system: str = "RAS", units: str = "
     Raises
     ------
     LandmarkError
-        Unreadable file, bad JSON, or a point that is not three numbers.
+        Unreadable file, bad JSON, a point that is not three numbers, or points all
+        within ``MIN_SPAN_MM`` of each other (a metres file read as mm).
     """
     p = Path(path)
     try:
@@ -106,6 +118,7 @@ def load_landmarks(path: str | Path, *, mesh_system: str = "RAS", units: str = "
         for node in doc["markups"]:
             if not isinstance(node, dict):
                 continue
+            out.system_stated &= bool(node.get("coordinateSystem"))
             system = str(node.get("coordinateSystem") or MRK_DEFAULT_SYSTEM).upper()
             try:
                 system = normalize_system(system)
@@ -138,4 +151,11 @@ def load_landmarks(path: str | Path, *, mesh_system: str = "RAS", units: str = "
                             'object like {"ica": [x, y, z], "pcom": [x, y, z]}')
     if not out.points:
         raise LandmarkError(f"landmarks {p}: no named points found")
+    pts = np.array(list(out.points.values()), dtype=float)
+    span = float(np.ptp(pts, axis=0).max())
+    if len(pts) > 1 and span < MIN_SPAN_MM:
+        raise LandmarkError(f"landmarks {p}: its {len(pts)} points span only {span:.3g} mm, "
+                            "not a vessel tree's landmarks in mm: are they in metres? (a "
+                            '.mrk.json says so with "coordinateUnits": "m"; plain JSON is in '
+                            "the mesh's units, --units)")
     return out

@@ -6,7 +6,9 @@ import re
 
 from .._errors import PathNameError
 
-_END = re.compile(r"^[A-Za-z0-9-]+$")
+# an end name: a landmark's or a port's (landmark files may hold others; a path cannot
+# name them)
+NAME_RE = re.compile(r"^[A-Za-z0-9-]+$")
 PORT_RE = re.compile(r"^port(\d+)$")
 
 
@@ -20,7 +22,7 @@ def parse_path_name(name: str) -> tuple[str, str]:
     """
     text = str(name).strip()
     parts = text.split("_")
-    if len(parts) != 2 or not all(_END.match(p) for p in parts):
+    if len(parts) != 2 or not all(NAME_RE.match(p) for p in parts):
         raise PathNameError(f"path {name!r} is invalid: write FROM_TO with two landmark or "
                             "port names (letters, digits, '-'), e.g. ica_pcom or port0_port3")
     a, b = (p.lower() for p in parts)

@@ -83,19 +83,40 @@ def end_points(name: str, landmarks: Landmarks | None, ports: list[Port],
     return tuple((n, *_end_point(n, landmarks, ports, name, mesh_name)) for n in (a, b))
 
 
+def locate_landmark(network: CenterlineNetwork, name: str, point: np.ndarray, *,
+                    path_name: str = "", note: str = "") -> Location:
+    """The centerline point a named point snaps to, the check planning makes of a path's
+    ends (and ``plan-tip ports`` of every landmark).
+
+    Parameters
+    ----------
+    point : (3,) float, mm, the mesh's axes
+    path_name : the path being resolved (its name starts the message), or ""
+    note : appended to the reason (dropped mesh pieces, :meth:`Landmarks.hint`)
+
+    Raises
+    ------
+    NoPathError
+        When the point is farther than ``SNAP_RADII`` local radii + ``SNAP_MM`` from the
+        centerline: outside the vessel.
+    """
+    loc = network.locate(point)
+    if loc.distance > SNAP_RADII * loc.radius + SNAP_MM:
+        start = f"no path {path_name}: " if path_name else "landmark "
+        raise NoPathError(f"{start}{name!r} at ({point[0]:.1f}, {point[1]:.1f}, "
+                          f"{point[2]:.1f}) mm is {loc.distance:.1f} mm from the nearest "
+                          f"centerline (local radius {loc.radius:.1f} mm), outside the vessel"
+                          f"{note}; check the landmark's axes (--coords) and units")
+    return loc
+
+
 def _snap(network: CenterlineNetwork, end: str, point: np.ndarray, port: int | None,
           path_name: str, dropped_note: str) -> Location:
     if port is not None:
         node = network.port_node(port)
         if node is not None:
             return network.node_location(node)
-    loc = network.locate(point)
-    if loc.distance > SNAP_RADII * loc.radius + SNAP_MM:
-        raise NoPathError(f"no path {path_name}: {end!r} at ({point[0]:.1f}, {point[1]:.1f}, "
-                          f"{point[2]:.1f}) mm is {loc.distance:.1f} mm from the nearest "
-                          f"centerline (local radius {loc.radius:.1f} mm), outside the vessel"
-                          f"{dropped_note}; check the landmark's axes (--coords) and units")
-    return loc
+    return locate_landmark(network, end, point, path_name=path_name, note=dropped_note)
 
 
 def resolve_named_path(network: CenterlineNetwork, name: str, landmarks: Landmarks | None,

@@ -248,7 +248,8 @@ def prepare_target(
     if length > tip_length_mm + slack:
         raise TargetError(f"target: length {length:.6g} mm exceeds the shapeable tip "
                           f"({tip_length_mm:g} mm); shorten the target or use a wire with a "
-                          "longer tip (plan-tip: --tip-length)")
+                          "longer tip (plan-tip: a --profile whose [wire] tip_length_mm is "
+                          "longer)")
     if length < 0.1:  # a 20 mm tip written in metres is 0.02 long
         raise TargetError(f"target: length {length:.6g} mm is far too short for a wire tip; "
                           "targets are in mm: is the file in metres? multiply by 1000")

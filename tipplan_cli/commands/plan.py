@@ -74,7 +74,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     an.add_argument("--centerlines", type=Path, metavar="FILE",
                     help="use these centerlines (VMTK/Slicer VTP, or CSV x,y,z,radius) "
                          "instead of computing them")
-    an.add_argument("--backend", choices=("voronoi", "vmtk"), default="voronoi",
+    an.add_argument("--backend", choices=("voronoi", "vmtk"), default=None,
                     help="centerline extraction (default voronoi, built in)")
     pl = p.add_argument_group("planner")
     pl.add_argument("--profile", type=Path, metavar="TOML",
@@ -167,10 +167,31 @@ def _segments_arg(value: str | None) -> int | str | None:
                                 ">= 1, or auto") from None
 
 
+def _vessel_only(args: argparse.Namespace) -> None:
+    """Refuse, with a --target file, the options that only mean something on a vessel."""
+    given = [name for name, value in (
+        ("--path", args.path), ("--units", args.units), ("--landmarks", args.landmarks),
+        ("--label", args.label), ("--coords", args.coords), ("--window-end", args.window_end),
+        ("--tip-length", args.tip_length), ("--centerlines", args.centerlines),
+        ("--backend", args.backend), ("--clearance-margin", args.clearance_margin),
+        ("--no-lumen", args.no_lumen or None), ("--segments auto",
+                                                 "auto" if args.segments == "auto" else None),
+    ) if value is not None]
+    if given:
+        one = len(given) == 1
+        raise InvalidValueError(
+            f"{', '.join(given)} {'is' if one else 'are'} for --vessel paths (the anatomy); a "
+            "--target file is planned as it is, in mm, base first, up to the profile's tip "
+            f"length: leave {'it' if one else 'them'} out (--segments N or --segment-length "
+            "set its segments)")
+
+
 def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None = None
                      ) -> pipeline.PipelineResult:
     """Run the pipeline on the target the arguments name (the library does the work);
     ``base_points_mm`` plans that shape instead of the target window (--objective)."""
+    if args.target is not None:
+        _vessel_only(args)
     profile, calibration, limits, overridden = _setup(args)
     force = args.force or overridden
     layout = resolve_segments(tip_length_mm=args.tip_length,
@@ -193,16 +214,10 @@ def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None
                                 "or leave --path out for the default ica_pcom")
     free_feeds = not args.uniform_feeds
     if args.target is not None:
-        if args.path is not None or args.units is not None:
-            raise InvalidValueError("--path and --units are for --vessel meshes; a --target "
-                                    "file is in mm, base first")
         points = load_target_csv(args.target)
         digest = hashlib.sha256(args.target.read_bytes()).hexdigest()
         provenance = {"source": "csv", "path": str(args.target), "file_sha256": digest,
                       "seed": args.seed}
-        if layout.auto:
-            raise InvalidValueError("--segments auto is for --vessel paths; give --segments N "
-                                    "or --segment-length for a --target file")
         return pipeline.plan_from_points(
             points, profile=profile, calibration=calibration, limits=limits, force=force,
             wire=wire, align=args.align, joints=args.joints, provenance=provenance,
@@ -212,7 +227,7 @@ def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None
                                 "anatomy targets come with their own base frame")
     anatomy_options = {"landmarks": args.landmarks, "units": args.units or "mm",
                        "coords": args.coords, "window_end_mm": args.window_end,
-                       "centerlines": args.centerlines, "backend": args.backend,
+                       "centerlines": args.centerlines, "backend": args.backend or "voronoi",
                        "label": args.label}
     if layout.auto:
         options.pop("segment_length_mm")

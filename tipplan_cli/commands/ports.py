@@ -1,5 +1,10 @@
 """``plan-tip ports``: list a vessel mesh's open ends (ports) and its landmarks; with
-``--path`` also check a named path and show its tip window (and write centerlines)."""
+``--path`` also check a named path and show its tip window (and write centerlines).
+
+Landmarks are checked the way planning checks a path's ends (``anatomy.landmark_problems``:
+names a path can use, points inside the vessel): the listing flags every landmark
+planning would refuse, with planning's message, and the command then exits 2.
+"""
 
 from __future__ import annotations
 
@@ -29,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "NAME.landmarks.json beside the mesh")
     p.add_argument("--path", metavar="FROM_TO",
                    help="also compute centerlines and check this path, e.g. ica_pcom")
-    p.add_argument("--tip-length", type=float, default=20.0, metavar="MM",
+    p.add_argument("--tip-length", type=float, default=None, metavar="MM",
                    help="with --path: shapeable tip length, mm (default 20)")
     p.add_argument("--window-end", type=float, default=None, metavar="MM",
                    help="with --path: window end, mm along the path from its start")
@@ -38,12 +43,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
 
 
+def _path_only(args: argparse.Namespace) -> None:
+    from plancore import InvalidValueError  # noqa: PLC0415
+
+    given = [name for name, value in (("--tip-length", args.tip_length),
+                                      ("--window-end", args.window_end),
+                                      ("--centerlines-out", args.centerlines_out))
+             if value is not None]
+    if given and not args.path:
+        raise InvalidValueError(f"{', '.join(given)}: only with --path (they describe the "
+                                "path's tip window); add --path FROM_TO or leave them out")
+
+
 def run(args: argparse.Namespace) -> int:
-    from anatomy import load_vessel, target_from_vessel, vtk_available  # noqa: PLC0415
+    from anatomy import (  # noqa: PLC0415
+        LandmarkError,
+        landmark_problems,
+        load_vessel,
+        target_from_vessel,
+        vtk_available,
+    )
     from anatomy.centerlines import write_centerlines_csv, write_centerlines_vtp  # noqa: PLC0415
     from anatomy.paths import landmarks_beside, load_landmarks  # noqa: PLC0415
     from anatomy.phantom import bundled_mesh_path  # noqa: PLC0415
+    from anatomy.target import DEFAULT_TIP_LENGTH_MM  # noqa: PLC0415
 
+    _path_only(args)
     mesh = args.vessel if args.vessel is not None else bundled_mesh_path()
     vessel = load_vessel(mesh, units=args.units, coords=args.coords)
     lm_path = args.landmarks if args.landmarks is not None else landmarks_beside(mesh)
@@ -57,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     if args.path:
         target = target_from_vessel(mesh, args.path, landmarks=lm_path, units=args.units,
                                     coords=args.coords, window_end_mm=args.window_end,
-                                    tip_length_mm=args.tip_length, progress=not args.json)
+                                    tip_length_mm=args.tip_length or DEFAULT_TIP_LENGTH_MM,
+                                    progress=not args.json)
         out["path"] = target.path.to_dict()
         out["window"] = target.window.to_dict()
         out["centerlines"] = target.centerlines.summary()
@@ -69,8 +95,20 @@ def run(args: argparse.Namespace) -> int:
                                                          "centerlines.vtp",
                                                          target.centerlines)))
             out["written"] = written
+    problems = {} if marks is None else landmark_problems(
+        vessel, marks, None if target is None else target.centerlines, mesh_path=mesh,
+        units=args.units, progress=not args.json)
+    out["landmark_problems"] = problems
+    refused = None
+    if problems:
+        first = next(iter(problems.values()))
+        more = f" (and {len(problems) - 1} more, listed above)" if len(problems) > 1 else ""
+        refused = LandmarkError(f"{len(problems)} landmark(s) of {marks.source} would be "
+                                f"refused by planning: {first}{more}")
     if args.json:
         print(json.dumps(out, indent=2))
+        if refused is not None:
+            raise refused
         return 0
     print(f"{mesh}: {len(vessel.faces)} faces, {len(vessel.ports)} ports, axes "
           f"{vessel.coordinate_system} ({vessel.coordinate_source})")
@@ -90,7 +128,10 @@ def run(args: argparse.Namespace) -> int:
             if near is not None and float(((near.centre - pt) ** 2).sum()) ** 0.5 < \
                     2 * near.radius:
                 at = f"  (at {near.name})"
-            print(f"  {name:<12} ({pt[0]:8.2f}, {pt[1]:8.2f}, {pt[2]:8.2f}){at}")
+            flag = "  REFUSED by planning (below)" if name in problems else ""
+            print(f"  {name:<12} ({pt[0]:8.2f}, {pt[1]:8.2f}, {pt[2]:8.2f}){at}{flag}")
+        for msg in problems.values():
+            print(f"  refused: {msg}")
     else:
         print("no landmarks file: name ports in --path (e.g. port0_port1) or write "
               "NAME.landmarks.json beside the mesh")
@@ -98,4 +139,6 @@ def run(args: argparse.Namespace) -> int:
         print("\n".join(target.summary_lines()[1:4]))
         for w in out.get("written", []):
             print(f"wrote    {w}")
+    if refused is not None:
+        raise refused
     return 0
