@@ -225,7 +225,8 @@ def _feed_stage(plan: _Plan, name: str, stage: Any) -> str:
         off = np.abs(grid / step - np.round(grid / step))
         if off.max() > 1e-6:
             k = int(np.argmax(off))
-            return f"{name}.grid_mm[{k}] = {float(grid[k])!r} mm is not on the {step:g} mm feed grid"
+            return (f"{name}.grid_mm[{k}] = {float(grid[k])!r} mm is not on the {step:g} mm "
+                    "feed grid")
     change = np.abs(grid - cont)
     if change.max() > 2.0 * (step or 0.0) + POINT_TOL_MM:
         k = int(np.argmax(change))
@@ -256,7 +257,8 @@ def _feeds(plan: _Plan) -> str:
         if gap.max() > FEED_TOL_MM:
             k = int(np.argmax(gap))
             return (f"commands.feeds_mm[{k}] = {float(plan.feeds[k])!r} mm (segment {k + 1}) "
-                    f"disagrees with {name}.grid_mm[{k}] = {float(grid[k])!r} mm, the feeds planned")
+                    f"disagrees with {name}.grid_mm[{k}] = {float(grid[k])!r} mm, the feeds "
+                    "planned")
     return ""
 
 
