@@ -71,6 +71,11 @@ def test_several_vessel_options_are_named_together(tmp_path, capsys):
     (["calibrate", "--chord", "18.7", "--chord-std", "1e300"],
      "chord_std_mm = 1e+300 is invalid; allowed: a finite number in [0, 20.0]"),
     (["calibrate", "--trials", "18.7", "1e300"], r"chords_mm[1] = 1e+300 is invalid"),
+    (["calibrate", "--trials", "18.7", "18.8", "--chord-std", "0.2"],
+     "--chord-std is for --chord"),
+    (["calibrate", "--chord", "18.7", "--beta", "40"], "--beta is for --curve"),
+    (["bench", "--wires", "1000000000"], "--wires 1000000000 is invalid; give 1 to 100,000"),
+    (["bench", "--seeds", "1000"], "--seeds 1000 is invalid; give 1 to 100"),
 ])
 def test_absurd_values_are_refused_with_their_range(capsys, args, says):
     assert _exit(args) == 2

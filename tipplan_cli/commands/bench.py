@@ -29,6 +29,9 @@ EXAMPLES = """\
   plan-tip bench --closed-loop --wires 100 --jobs 2   # open vs closed loop, paired"""
 
 PARTS = ("round-trip", "open-loop", "anatomy")
+# beyond these a run takes days: a typo, not a benchmark (the defaults are 3 and 1000)
+MAX_SEEDS = 100
+MAX_WIRES = 100_000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -94,8 +97,10 @@ def _meshes(args: argparse.Namespace) -> Path | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.seeds < 1 or args.wires < 1:
-        raise InvalidValueError("--seeds and --wires must be >= 1")
+    for option, value, most in (("--seeds", args.seeds, MAX_SEEDS),
+                                ("--wires", args.wires, MAX_WIRES)):
+        if not 1 <= value <= most:
+            raise InvalidValueError(f"{option} {value} is invalid; give 1 to {most:,}")
     args.jobs = worker_count(args.jobs, "--jobs", NAME)
     unknown = [s for s in args.shapes if s.lower() not in
                [x.lower() for x in benchsuite.ROUND_TRIP_SHAPES]]

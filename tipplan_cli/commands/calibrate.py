@@ -34,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src.add_argument("--curve", type=Path, metavar="CSV",
                      help="trials at several servo settings: CSV with columns beta_deg,chord_mm;"
                           " fits a monotone theta(beta)")
-    p.add_argument("--chord-std", type=float, default=0.0, metavar="MM",
+    p.add_argument("--chord-std", type=float, default=None, metavar="MM",
                    help="standard deviation of the chord, mm (with --chord)")
     p.add_argument("--segments", type=int, default=10, metavar="N",
                    help="number of bent segments n in the calibration arc (default 10)")
@@ -62,6 +62,12 @@ def _read_curve(path: Path) -> tuple[list[float], list[float]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.chord_std is not None and args.chord is None:
+        raise InvalidValueError("--chord-std is for --chord (--trials measure their own "
+                                "spread); leave it out")
+    if args.beta is not None and args.curve is None:
+        raise InvalidValueError("--beta is for --curve (a servo curve's theta at a setting); "
+                                "leave it out")
     n, l = args.segments, args.segment_length
     if args.curve is not None:
         betas, chords = _read_curve(args.curve)
@@ -87,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     if args.trials is not None:
         result = calibrate_from_trials(args.trials, n, l)
     else:
-        result = calibrate_from_chord(args.chord, n, l, args.chord_std)
+        result = calibrate_from_chord(args.chord, n, l, args.chord_std or 0.0)
     d = result.to_dict()
     if args.json:
         print(json.dumps(d, indent=2))
