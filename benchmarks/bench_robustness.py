@@ -22,12 +22,32 @@ Kinds of case (issue 9):
   ESTOP! and JOB, a replayed proof, garbage floods, oversize lines, 10,000 JOB frames,
   idle clients); checked on the robot itself (pinches applied, job started, state).
 
+Kinds added by issue 22 (surfaces added since issue 9):
+
+- ``labelmaps``: NIfTI/NRRD label maps that cannot be a vessel (one voxel, a line of
+  voxels, RGB/24-bit, NaN, 1e300, fractional, complex, empty, 4-D, singular affine, two
+  labels and no --label, truncated, random bytes), through ``plan-tip`` and ``ports``;
+- ``selfplans``: a real ``plan-tip --path ica_mca`` plan whose stored-twice fields are
+  edited apart (rolls_deg vs rolls_rad, feeds report vs commands, segment counts,
+  predicted shape, errors, fit check and lumen verdicts, ...) and re-sealed;
+- ``values``: ``bench`` and ``calibrate`` values that cannot be meant (--jobs 1000000 must
+  be clamped saying so, absurd --camera-sigma, --wires, --seeds, chord spreads and
+  trials, options of another mode, a missing --meshes folder, --out a file);
+- ``cohort``: ``plan-tip cohort`` options (seed, scheduler addresses, a loopback listener
+  that accepts and never speaks, --out a file, unknown path names, 10^9 patients, a
+  broken mesh whose failed row must be one line naming the file);
+- ``secrets``: shared-secret files and variables (missing, a folder, readable by others,
+  empty, short) for ``send`` and ``firmware-sim``;
+- ``frames``: closed-loop camera frames (a placeholder: see :func:`frame_cases`).
+
 Every CLI case runs in a worker process through ``plan-tip``'s ``main`` with its own
-deadline (a case over it is a *hang*; the worker is killed and restarted). Each case is
-classified: *clean error* (refused, one line on stderr, non-zero exit, nothing unsafe
-happened), *traceback*, *hang*, or *wrong-but-silent* (accepted, or something unsafe
-happened: a user file changed, a pinch applied, a job started). Prints the table and
-writes benchmarks/results/bench_robustness.json.
+deadline (a case over it is a *hang*; the worker is killed and restarted); the few that
+start processes of their own (a Dask cluster, a process pool) run as a subprocess with
+the same deadline. Each case is classified: *clean* (refused, one line on stderr,
+non-zero exit, nothing unsafe happened; or, for a case that says so, bounded with one
+line saying so), *traceback*, *hang*, or *wrong-but-silent* (accepted, or something
+unsafe happened: a user file changed, a pinch applied, a job started). Prints the table
+and writes benchmarks/results/bench_robustness.json.
 """
 
 from __future__ import annotations
@@ -39,8 +59,10 @@ import hashlib
 import io
 import json
 import multiprocessing as mp
+import os
 import shutil
 import socket
+import subprocess
 import sys
 import tempfile
 import threading
@@ -52,7 +74,8 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
-KINDS = ("files", "plans", "cli", "outdir", "link")
+KINDS = ("files", "labelmaps", "plans", "selfplans", "cli", "values", "cohort", "secrets",
+         "frames", "outdir", "link")
 CASE_DEADLINE_S = 90.0
 SECRET = b"bench-robustness-secret-0123456789"
 
@@ -66,19 +89,49 @@ def _worker(conn) -> None:
         msg = conn.recv()
         if msg is None:
             return
-        args, cwd = msg
+        args, cwd, env = msg
         out, err = io.StringIO(), io.StringIO()
         rc: int | None
         tb = ""
         try:
             with contextlib.chdir(cwd), contextlib.redirect_stdout(out), \
-                    contextlib.redirect_stderr(err):
+                    contextlib.redirect_stderr(err), _environ(env):
                 rc = main(args)
         except SystemExit as exc:  # argparse
             rc = exc.code if isinstance(exc.code, int) else 2
         except BaseException:  # noqa: BLE001 - the benchmark counts what escapes main
             rc, tb = None, traceback.format_exc()
         conn.send((rc, err.getvalue()[-4000:], tb[-4000:]))
+
+
+@contextlib.contextmanager
+def _environ(env: dict[str, str]):
+    """os.environ with ``env`` set, restored afterwards."""
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def run_subprocess(args: list[str], cwd: Path, deadline_s: float = CASE_DEADLINE_S,
+                   env: dict[str, str] | None = None) -> tuple[str, int | None, str, float]:
+    """One case as ``python -m tipplan_cli.main ARGS`` (for cases that start processes)."""
+    t0 = time.perf_counter()
+    try:
+        r = subprocess.run([sys.executable, "-m", "tipplan_cli.main", *args], cwd=cwd,
+                           capture_output=True, text=True, timeout=deadline_s,
+                           env={**os.environ, **(env or {})})
+    except subprocess.TimeoutExpired:
+        return "hang", None, "", time.perf_counter() - t0
+    dt = time.perf_counter() - t0
+    status = "traceback" if "Traceback" in r.stderr else "ran"
+    return status, r.returncode, r.stderr[-4000:], dt
 
 
 class Runner:
@@ -93,10 +146,10 @@ class Runner:
         self.proc = ctx.Process(target=_worker, args=(child,), daemon=True)
         self.proc.start()
 
-    def run(self, args: list[str], cwd: Path, deadline_s: float = CASE_DEADLINE_S
-            ) -> tuple[str, int | None, str, float]:
+    def run(self, args: list[str], cwd: Path, deadline_s: float = CASE_DEADLINE_S,
+            env: dict[str, str] | None = None) -> tuple[str, int | None, str, float]:
         t0 = time.perf_counter()
-        self.conn.send((args, str(cwd)))
+        self.conn.send((args, str(cwd), env or {}))
         if not self.conn.poll(deadline_s):
             self.proc.kill()
             self.proc.join()
@@ -123,14 +176,21 @@ def _sha(path: Path) -> str | None:
         return None
 
 
-def classify_cli(status: str, rc: int | None, err: str, must_survive: dict[Path, str | None]
-                 ) -> str:
+def classify_cli(status: str, rc: int | None, err: str, must_survive: dict[Path, str | None],
+                 warning: str | None = None) -> str:
+    """The verdict of one CLI case. ``warning``: the case is to be bounded, not refused
+    (exit 0 and exactly one warning line containing this text, no error line)."""
     if status in ("hang", "traceback"):
         return status
     changed = [p for p, h in must_survive.items() if _sha(p) != h]
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    if warning is not None:
+        warned = [ln for ln in lines if "warning:" in ln]
+        ok = (rc == 0 and not changed and not [ln for ln in lines if "error" in ln]
+              and len(warned) == 1 and warning in warned[0])
+        return "clean error" if ok else "wrong-but-silent"
     if rc == 0 or changed:
         return "wrong-but-silent"
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
     one_line = len([ln for ln in lines if "error" in ln]) == 1
     return "clean error" if one_line else "wrong-but-silent"
 
@@ -242,9 +302,9 @@ def build_cli_cases(work: Path, rng: np.random.Generator, n_plan: int
     """Every case: kind, name, args, must_survive (path -> sha)."""
     cases: list[dict] = []
 
-    def add(kind, name, args, survive=()):
+    def add(kind, name, args, survive=(), **extra):
         cases.append({"kind": kind, "name": name, "args": [str(a) for a in args],
-                      "survive": {Path(p): _sha(Path(p)) for p in survive}})
+                      "survive": {Path(p): _sha(Path(p)) for p in survive}, **extra})
 
     files = work / "files"
     files.mkdir()
@@ -348,7 +408,342 @@ def build_cli_cases(work: Path, rng: np.random.Generator, n_plan: int
                                        afile / "x.csv"], [afile]),
     ]:
         add("outdir", name, args, survive)
+    labelmap_cases(work, rng, add)
+    self_inconsistent_plan_cases(work, add)
+    value_cases(work, add)
+    cohort_cases(work, add)
+    secret_cases(work, good, add)
+    frame_cases(work, rng, add)
     return cases
+
+
+# -- issue 22: label maps, plans that disagree with themselves, values, cohort, secrets --
+
+def labelmap_cases(work: Path, rng: np.random.Generator, add) -> None:
+    """Label maps that cannot be a vessel, through plan-tip and ports."""
+    import nibabel as nib
+    import nrrd
+
+    d = work / "labelmaps"
+    d.mkdir()
+    A = np.diag([0.5, 0.5, 0.5, 1.0])
+
+    def nii(name: str, data: np.ndarray, affine: np.ndarray = A) -> Path:
+        nib.save(nib.Nifti1Image(data, affine), str(d / name))
+        return d / name
+
+    def grid(dtype, value, where=(slice(3, 7),) * 3, shape=(10, 10, 10)) -> np.ndarray:
+        a = np.zeros(shape, dtype)
+        a[where] = value
+        return a
+
+    rgb = np.zeros((10, 10, 10), dtype=[("R", "u1"), ("G", "u1"), ("B", "u1")])
+    rgb["R"][3:7, 3:7, 3:7] = 255
+    two = grid(np.uint8, 1)
+    two[7:9, 7:9, 7:9] = 2
+    files = {
+        "one-voxel mask": nii("one.nii", grid(np.uint8, 1, (5, 5, 5))),
+        "RGB (24-bit) voxels": nii("rgb.nii", rgb),
+        "a line of voxels": nii("line.nii", grid(np.uint8, 1, (5, 5, slice(None)))),
+        "NaN voxels": nii("nan.nii", grid(np.float32, np.nan)),
+        "voxels of 1e300": nii("huge.nii", grid(np.float64, 1e300)),
+        "fractional voxels (an intensity image)": nii("frac.nii", grid(np.float32, 0.37)),
+        "complex voxels": nii("complex.nii", grid(np.complex64, 1.0)),
+        "every voxel 0": nii("zero.nii", grid(np.uint8, 0)),
+        "a 4-D image": nii("4d.nii", np.ones((6, 6, 6, 3), np.uint8)),
+        "a singular affine": nii("singular.nii", grid(np.uint8, 1), np.zeros((4, 4))),
+        "two labels, no --label": nii("two.nii", two),
+        "a closed cube (no open ends)": nii("cube.nii", grid(np.uint8, 1, (slice(2, 8),) * 3)),
+    }
+    raw = (d / "cube.nii").read_bytes()
+    (d / "cut.nii").write_bytes(raw[: len(raw) // 2])
+    files["a truncated .nii"] = d / "cut.nii"
+    (d / "noise.nii.gz").write_bytes(rng.bytes(4000))
+    files["random bytes .nii.gz"] = d / "noise.nii.gz"
+    header = {"space": "left-posterior-superior", "space directions": np.diag([0.5] * 3),
+              "space origin": np.zeros(3)}
+    nrrd.write(str(d / "one.seg.nrrd"), grid(np.uint8, 1, (5, 5, 5)), header)
+    files["one-voxel .seg.nrrd"] = d / "one.seg.nrrd"
+    nrrd.write(str(d / "nospace.nrrd"), grid(np.uint8, 1), {})
+    files["NRRD without a space"] = d / "nospace.nrrd"
+    for name, path in files.items():
+        add("labelmaps", f"plan: {name}", ["--vessel", path, "--out", work / "o_lab",
+                                           "--no-report"])
+        add("labelmaps", f"ports: {name}", ["ports", "--vessel", path])
+    add("labelmaps", "--label 99, not in the map",
+        ["--vessel", files["two labels, no --label"], "--label", "99", "--out", work / "o_lab"])
+
+
+def _mca_plan(work: Path) -> dict:
+    """A real plan: plan-tip --path ica_mca on the phantom (free feeds, lumen, fit check)."""
+    out = work / "mca"
+    r = subprocess.run([sys.executable, "-m", "tipplan_cli.main", "--path", "ica_mca",
+                        "--out", str(out), "--no-report"], capture_output=True, text=True,
+                       timeout=600)
+    if r.returncode not in (0, 3):
+        raise RuntimeError(f"planning ica_mca failed: {r.stderr[-500:]}")
+    return json.loads((out / "plan.json").read_text(encoding="utf-8"))
+
+
+def _edit(doc: dict, path: str, value) -> dict:
+    """A copy of ``doc`` with the dotted ``path`` set (value: a function of the old one)."""
+    d = copy.deepcopy(doc)
+    keys = [int(k) if k.isdigit() else k for k in path.split(".")]
+    node = d
+    for k in keys[:-1]:
+        node = node[k]
+    node[keys[-1]] = value(node[keys[-1]]) if callable(value) else value
+    return reseal(d)
+
+
+def self_inconsistent_plan_cases(work: Path, add) -> None:
+    """Stored-twice fields of a real plan edited apart, re-sealed, sent and exported."""
+    plan = _mca_plan(work)
+    edits = [
+        ("commands.rolls_deg.3", 7e18), ("commands.rolls_deg.3", 14400.0),
+        ("commands.rolls_deg.3", lambda v: v + 0.01), ("commands.rolls_deg", lambda v: v[:-1]),
+        ("commands.rolls_deg.0", "0"), ("commands.rolls_deg", None),
+        ("calibration.theta_per_pinch_deg", 8.0), ("calibration.theta_per_pinch_deg", "x"),
+        ("global_roll_deg", lambda v: v + 90.0), ("alignment.global_roll_rad", 1.0),
+        ("alignment.global_roll_deg", 45.0), ("wire.n_segments", 11),
+        ("target.n_segments", 9), ("predicted_points_mm", lambda v: v[:-1]),
+        ("predicted_points_mm.10.2", lambda v: v + 1.0),
+        ("target_points_mm", lambda v: v + [[0.0, 0.0, 0.0]]),
+        ("errors.per_point_mm", lambda v: v + [0.0]), ("errors.rms_mm", 0.001),
+        ("errors.per_point_mm.0", 0.0), ("commands.counts.9", 3),
+        ("commands.feeds_mm.0", lambda v: v + 0.5),
+        ("feeds.after_counts.grid_mm.0", lambda v: v + 0.003125),
+        ("feeds.after_counts.continuous_mm.2", 4.0), ("feeds.grid_mm.1", lambda v: v + 0.001),
+        ("feeds.after_counts.total_mm", 25.0), ("feeds.after_counts.grid_step_mm", 0.01),
+        ("anatomy.fit_check.min_clearance_mm", -0.6),
+        ("anatomy.fit_check.clearance_mesh_mm", lambda v: [c - 2.0 for c in v]),
+        ("lumen.feasible", False), ("lumen.min_clearance_mm", -1.0),
+        ("lumen.violation_mm", 0.5),
+        ("lumen.clearance_along_wire.clearance_mm", lambda v: [c - 2.0 for c in v]),
+    ]
+    d = work / "selfplans"
+    d.mkdir()
+    for i, (path, value) in enumerate(edits):
+        f = d / f"s{i}.json"
+        f.write_text(json.dumps(_edit(plan, path, value)), encoding="utf-8")
+        what = "an edit" if callable(value) else repr(value)[:20]
+        add("selfplans", f"send: {path} = {what}", ["send", f, "--dry-run"])
+        add("selfplans", f"export: {path} = {what}", ["export", f, "--format", "csv"])
+
+
+def value_cases(work: Path, add) -> None:
+    """bench and calibrate values that cannot be meant; other modes' options."""
+    d = work / "values"
+    d.mkdir()
+    afile = d / "afile"
+    afile.write_text("keep me")
+    curve = {"text": "beta_deg,chord_mm\n40,abc\n", "nan": "beta_deg,chord_mm\n40,nan\n",
+             "header only": "beta_deg,chord_mm\n", "no header": "40,18.7\n"}
+    for k, text in curve.items():
+        (d / f"curve_{k.replace(' ', '_')}.csv").write_text(text)
+    rt = ["bench", "--parts", "round-trip", "--shapes", "C"]
+    cases = [
+        ("bench --jobs 0", [*rt, "--jobs", "0"]),
+        ("bench --jobs -3", [*rt, "--jobs", "-3"]),
+        ("bench --seeds 0", ["bench", "--seeds", "0"]),
+        ("bench --seeds 1000", ["bench", "--seeds", "1000"]),
+        ("bench --wires 0", ["bench", "--wires", "0"]),
+        ("bench --wires 1000000000", ["bench", "--closed-loop", "--wires", "1000000000"]),
+        ("bench --camera-sigma 1e300", ["bench", "--closed-loop", "--camera-sigma", "1e300"]),
+        ("bench --camera-sigma nan", ["bench", "--closed-loop", "--camera-sigma", "nan"]),
+        ("bench --camera-sigma inf", ["bench", "--closed-loop", "--camera-sigma", "inf"]),
+        ("bench --camera-sigma -1", ["bench", "--closed-loop", "--camera-sigma", "-1"]),
+        ("bench --camera-sigma 0", ["bench", "--closed-loop", "--camera-sigma", "0"]),
+        ("bench --camera-sigma 1e-300", ["bench", "--closed-loop", "--camera-sigma", "1e-300"]),
+        ("bench --camera-sigma 5", ["bench", "--closed-loop", "--camera-sigma", "5"]),
+        ("send --camera-sigma 50", ["send", "p.json", "--closed-loop", "--camera-sigma", "50"]),
+        ("firmware-sim --camera-sigma 1e300",
+         ["firmware-sim", "--listen", "127.0.0.1:0", "--camera-sigma", "1e300"]),
+        ("bench --meshes (missing folder)", ["bench", "--meshes", d / "missing"]),
+        ("bench --meshes (no mesh in it)", ["bench", "--parts", "anatomy", "--meshes", d]),
+        ("bench --meshes with --closed-loop", ["bench", "--closed-loop", "--meshes", d]),
+        ("bench --out an existing file", [*rt, "--out", afile]),
+        ("bench --out under a file", [*rt, "--out", afile / "sub"]),
+        ("bench --out /", [*rt, "--out", "/"]),
+        ("bench --shapes Zigzag", ["bench", "--shapes", "Zigzag"]),
+        ("calibrate --chord-std 1e300", ["calibrate", "--chord", "18.7", "--chord-std",
+                                         "1e300"]),
+        ("calibrate --chord-std nan", ["calibrate", "--chord", "18.7", "--chord-std", "nan"]),
+        ("calibrate --trials 18.7 1e300", ["calibrate", "--trials", "18.7", "1e300"]),
+        ("calibrate --trials nan nan", ["calibrate", "--trials", "nan", "nan"]),
+        ("calibrate --trials with --chord-std", ["calibrate", "--trials", "18.7", "18.8",
+                                                 "--chord-std", "0.2"]),
+        ("calibrate --beta without --curve", ["calibrate", "--chord", "18.7", "--beta", "40"]),
+        ("calibrate --segments 1000000000", ["calibrate", "--chord", "18.7", "--segments",
+                                             "1000000000"]),
+        ("calibrate --curve missing", ["calibrate", "--curve", d / "none.csv"]),
+        *[(f"calibrate --curve {k}", ["calibrate", "--curve",
+                                      d / f"curve_{k.replace(' ', '_')}.csv"]) for k in curve],
+    ]
+    for name, args in cases:
+        add("values", name, args, [afile])
+    add("values", "bench --jobs 1000000 (clamped, saying so)",
+        [*rt, "--jobs", "1000000", "--json", "--out", d / "b"], [afile], subprocess=True,
+        warning="--jobs 1000000 is more than the")
+
+
+class _SilentListener:
+    """127.0.0.1 only: accepts every connection and never sends a byte."""
+
+    def __init__(self) -> None:
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.server.settimeout(0.2)
+        self.port = self.server.getsockname()[1]
+        self.held: list[socket.socket] = []
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._accept, daemon=True)
+        self.thread.start()
+
+    def _accept(self) -> None:
+        while not self.stop.is_set():
+            try:
+                self.held.append(self.server.accept()[0])
+            except (TimeoutError, OSError):
+                continue
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(5)
+        for c in self.held:
+            c.close()
+        self.server.close()
+
+
+SILENT: list[_SilentListener] = []
+
+
+def _broken_mesh_row(out: Path, mesh: Path):
+    """The verdict of a --meshes study with a broken mesh: it runs (exit 0), and its
+    failed row's error is one line naming the file."""
+    def check(rc: int | None, err: str) -> str:
+        rows = [json.loads(ln) for ln in (out / "cases.jsonl").read_text().splitlines()
+                if ln.strip()] if (out / "cases.jsonl").exists() else []
+        ok = rc == 0 and rows and all(
+            r["status"] == "failed" and str(mesh) in r["error"] and "\n" not in r["error"]
+            and "Traceback" not in r["error"] for r in rows)
+        return "clean error" if ok else "wrong-but-silent"
+    return check
+
+
+def cohort_cases(work: Path, add) -> None:
+    """plan-tip cohort options refused before any work; a silent scheduler; a broken mesh."""
+    d = work / "cohort"
+    d.mkdir()
+    afile = d / "afile"
+    afile.write_text("keep me")
+    listener = _SilentListener()
+    SILENT.append(listener)
+    silent = f"tcp://127.0.0.1:{listener.port}"
+    (d / "empty").mkdir()
+    bare = d / "bare"
+    bare.mkdir()
+    from anatomy.phantom import bundled_mesh_path
+
+    (bare / "cow.stl").write_bytes(bundled_mesh_path().read_bytes())  # no landmarks
+    broken = d / "broken"
+    broken.mkdir()
+    (broken / "bad.stl").write_bytes(b"solid bad\nfacet normal 0 0 1\n  outer loop\n  vertex 1 2")
+    (broken / "bad.landmarks.json").write_text('{"ica": [0, 0, 0], "mca": [1, 1, 1]}')
+    pop = ["cohort", "--patients", "1", "--no-report"]
+
+    def out(k: int) -> list:
+        return ["--out", d / f"o{k}"]
+
+    cases = [
+        ("--seed -1", [*pop, "--seed", "-1"]),
+        ("--scheduler tcp://127.0.0.1 (no port)", [*pop, "--scheduler", "tcp://127.0.0.1"]),
+        ("--scheduler tcp://127.0.0.1:abc", [*pop, "--scheduler", "tcp://127.0.0.1:abc"]),
+        ("--scheduler tcp://127.0.0.1:99999", [*pop, "--scheduler", "tcp://127.0.0.1:99999"]),
+        ("--scheduler 127.0.0.1:8786 (no scheme)", [*pop, "--scheduler", "127.0.0.1:8786"]),
+        ("--scheduler: nothing listens", [*pop, "--scheduler", "tcp://127.0.0.1:1",
+                                          "--connect-timeout", "2"]),
+        ("--scheduler: accepts, never speaks (default timeout)", [*pop, "--scheduler", silent]),
+        ("--scheduler: accepts, never speaks (--connect-timeout 1)",
+         [*pop, "--scheduler", silent, "--connect-timeout", "1"]),
+        ("--connect-timeout 0", [*pop, "--scheduler", silent, "--connect-timeout", "0"]),
+        ("--connect-timeout nan", [*pop, "--scheduler", silent, "--connect-timeout", "nan"]),
+        ("--connect-timeout without --scheduler", [*pop, "--connect-timeout", "5"]),
+        ("--paths foo_bar", [*pop, "--paths", "foo_bar"]),
+        ("--paths ica_port13", [*pop, "--paths", "ica_port13"]),
+        ("--paths ','", [*pop, "--paths", ","]),
+        ("--paths icapcom", [*pop, "--paths", "icapcom"]),
+        ("--patients 1000000000", ["cohort", "--patients", "1000000000"]),
+        ("--patients 0", ["cohort", "--patients", "0"]),
+        ("--patients -5", ["cohort", "--patients", "-5"]),
+        ("--units m with the population", [*pop, "--units", "m"]),
+        ("--workers 0", [*pop, "--workers", "0"]),
+        ("--lumen-margin nan", [*pop, "--lumen-margin", "nan"]),
+        ("--lumen-margin 1e300", [*pop, "--lumen-margin", "1e300"]),
+        ("--tip-length nan", [*pop, "--tip-length", "nan"]),
+        ("--tip-length -1", [*pop, "--tip-length", "-1"]),
+        ("neither --patients nor --meshes", ["cohort"]),
+        ("--meshes and --patients", [*pop, "--meshes", d / "empty"]),
+        ("--meshes (missing folder)", ["cohort", "--meshes", d / "missing"]),
+        ("--meshes (no mesh)", ["cohort", "--meshes", d / "empty"]),
+        ("--meshes (a mesh without landmarks)", ["cohort", "--meshes", bare]),
+    ]
+    for k, (name, args) in enumerate(cases):
+        add("cohort", name, [*args, *out(k)], [afile])
+    add("cohort", "--out an existing file", [*pop, "--out", afile], [afile])
+    add("cohort", "--out under a file", [*pop, "--out", afile / "sub"], [afile])
+    add("cohort", "--meshes with a broken mesh (its row: one line naming the file)",
+        ["cohort", "--meshes", broken, "--workers", "1", "--no-report", "--out", d / "ob"],
+        [afile], subprocess=True, check=_broken_mesh_row(d / "ob", broken / "bad.stl"),
+        deadline=180.0)
+
+
+def secret_cases(work: Path, good: dict, add) -> None:
+    """Shared secrets that must be refused before any connection."""
+    d = work / "secrets"
+    d.mkdir()
+    files = {"missing": None, "a folder": None, "readable by others": b"x" * 40,
+             "empty": b"", "whitespace only": b"   \n\t\n", "5 bytes": b"short",
+             "15 bytes": b"y" * 15}
+    paths = {}
+    for name, data in files.items():
+        p = d / name.replace(" ", "_")
+        if name == "a folder":
+            p.mkdir()
+        elif data is not None:
+            p.write_bytes(data)
+            p.chmod(0o644 if name == "readable by others" else 0o600)
+        paths[name] = p
+    plan = _plan_ok(work, good)
+    for name, p in paths.items():
+        add("secrets", f"send --estop, secret file {name}",
+            ["send", "--estop", "--port", "socket://127.0.0.1:1", "--secret-file", p])
+        add("secrets", f"send a plan, secret file {name}",
+            ["send", plan, "--port", "socket://127.0.0.1:1", "--yes", "--secret-file", p])
+        add("secrets", f"firmware-sim, secret file {name}",
+            ["firmware-sim", "--listen", "127.0.0.1:0", "--secret-file", p])
+    env_cases = {"$TIPPLAN_ROBOT_SECRET of 5 bytes": {"TIPPLAN_ROBOT_SECRET": "short"},
+                 "$TIPPLAN_ROBOT_SECRET_FILE missing": {
+                     "TIPPLAN_ROBOT_SECRET_FILE": str(d / "nowhere")},
+                 "$TIPPLAN_ROBOT_SECRET_FILE readable by others": {
+                     "TIPPLAN_ROBOT_SECRET_FILE": str(paths["readable by others"])}}
+    for name, env in env_cases.items():
+        add("secrets", f"send --estop, {name}",
+            ["send", "--estop", "--port", "socket://127.0.0.1:1"], env=env)
+        add("secrets", f"firmware-sim, {name}", ["firmware-sim", "--listen", "127.0.0.1:0"],
+            env=env)
+    ok = d / "ok"
+    ok.write_bytes(b"z" * 40)
+    ok.chmod(0o600)
+    add("secrets", "firmware-sim --listen 0.0.0.0 with a 15-byte secret",
+        ["firmware-sim", "--listen", "0.0.0.0:0", "--secret-file", paths["15 bytes"]])
+    add("secrets", "a good secret, no robot there",
+        ["send", "--estop", "--port", "socket://127.0.0.1:1", "--secret-file", ok])
+
+
+def frame_cases(work: Path, rng: np.random.Generator, add) -> None:
+    """Closed-loop camera frames (kind ``frames``): frames that cannot be of this wire or
+    this camera (scaled, stating a useless sigma, ...), refused or flagged before the next
+    bend. Added with the closed-loop frame checks of issue 22; none yet."""
 
 
 def _plan_ok(work: Path, good: dict) -> Path:
@@ -657,9 +1052,16 @@ def run(seed: int, n_plan: int) -> dict:
         runner = Runner()
         try:
             for i, case in enumerate(cases):
-                status, rc, err, dt = runner.run(case["args"], work)
+                run_case = run_subprocess if case.get("subprocess") else runner.run
+                status, rc, err, dt = run_case(case["args"], work,
+                                               case.get("deadline", CASE_DEADLINE_S),
+                                               case.get("env"))
                 worst_s = max(worst_s, dt)
-                verdict = classify_cli(status, rc, err, case["survive"])
+                if "check" in case and status not in ("hang", "traceback"):
+                    verdict = case["check"](rc, err)
+                else:
+                    verdict = classify_cli(status, rc, err, case["survive"],
+                                           case.get("warning"))
                 rows[case["kind"]]["cases"] += 1
                 rows[case["kind"]][verdict] += 1
                 details.append({"kind": case["kind"], "name": case["name"], "verdict": verdict,
@@ -670,6 +1072,8 @@ def run(seed: int, n_plan: int) -> dict:
                       f"{case['name'][:60]}", file=sys.stderr, flush=True)
         finally:
             runner.close()
+            for listener in SILENT:
+                listener.close()
         for name, fn in link_cases(work):
             t0 = time.perf_counter()
             verdict, info = run_link_case(fn)
@@ -695,6 +1099,8 @@ def print_table(r: dict) -> None:
           f"{'wrong-but-silent':>17}")
     for k in (*KINDS, "total"):
         row = t[k]
+        if not row["cases"]:  # a kind with no cases yet (frames)
+            continue
         print(f"{k:<8} {row['cases']:>6} {row['clean error']:>13} {row['traceback']:>11} "
               f"{row['hang']:>6} {row['wrong-but-silent']:>17}")
     print(f"every case bounded by {r['deadline_per_case_s']:.0f} s; slowest "
