@@ -429,7 +429,11 @@ def labelmap_cases(work: Path, rng: np.random.Generator, add) -> None:
     A = np.diag([0.5, 0.5, 0.5, 1.0])
 
     def nii(name: str, data: np.ndarray, affine: np.ndarray = A) -> Path:
-        nib.save(nib.Nifti1Image(data, affine), str(d / name))
+        img = nib.Nifti1Image(data, A)
+        if affine is not A:  # nibabel cannot store a singular affine as a qform
+            img.set_qform(None, code=0)
+            img.set_sform(affine, code=2)
+        nib.save(img, str(d / name))
         return d / name
 
     def grid(dtype, value, where=(slice(3, 7),) * 3, shape=(10, 10, 10)) -> np.ndarray:
@@ -451,7 +455,7 @@ def labelmap_cases(work: Path, rng: np.random.Generator, add) -> None:
         "complex voxels": nii("complex.nii", grid(np.complex64, 1.0)),
         "every voxel 0": nii("zero.nii", grid(np.uint8, 0)),
         "a 4-D image": nii("4d.nii", np.ones((6, 6, 6, 3), np.uint8)),
-        "a singular affine": nii("singular.nii", grid(np.uint8, 1), np.zeros((4, 4))),
+        "a singular affine": nii("singular.nii", grid(np.uint8, 1), np.diag([0.5, 0.5, 0, 1])),
         "two labels, no --label": nii("two.nii", two),
         "a closed cube (no open ends)": nii("cube.nii", grid(np.uint8, 1, (slice(2, 8),) * 3)),
     }
@@ -469,7 +473,8 @@ def labelmap_cases(work: Path, rng: np.random.Generator, add) -> None:
     for name, path in files.items():
         add("labelmaps", f"plan: {name}", ["--vessel", path, "--out", work / "o_lab",
                                            "--no-report"])
-        add("labelmaps", f"ports: {name}", ["ports", "--vessel", path])
+        if path.name != "cube.nii":  # a valid map: ports lists its (no) ports
+            add("labelmaps", f"ports: {name}", ["ports", "--vessel", path])
     add("labelmaps", "--label 99, not in the map",
         ["--vessel", files["two labels, no --label"], "--label", "99", "--out", work / "o_lab"])
 
@@ -1095,13 +1100,13 @@ def run(seed: int, n_plan: int) -> dict:
 
 def print_table(r: dict) -> None:
     t = r["table"]
-    print(f"\n{'kind':<8} {'cases':>6} {'clean errors':>13} {'tracebacks':>11} {'hangs':>6} "
+    print(f"\n{'kind':<10} {'cases':>6} {'clean errors':>13} {'tracebacks':>11} {'hangs':>6} "
           f"{'wrong-but-silent':>17}")
     for k in (*KINDS, "total"):
         row = t[k]
         if not row["cases"]:  # a kind with no cases yet (frames)
             continue
-        print(f"{k:<8} {row['cases']:>6} {row['clean error']:>13} {row['traceback']:>11} "
+        print(f"{k:<10} {row['cases']:>6} {row['clean error']:>13} {row['traceback']:>11} "
               f"{row['hang']:>6} {row['wrong-but-silent']:>17}")
     print(f"every case bounded by {r['deadline_per_case_s']:.0f} s; slowest "
           f"{r['slowest_case_s']:.1f} s")

@@ -9,7 +9,8 @@ degrees, say) cannot leave the robot executing what the person did not write:
 - degrees beside radians: ``commands.rolls_deg``, ``calibration.theta_per_pinch_deg``,
   ``global_roll_deg`` and ``alignment.global_roll_deg`` (to 1e-6 deg); the global roll
   stored at the top and in ``alignment``;
-- the segment count ``n``: the wire's ``n_segments``, ``target.n_segments``, the
+- the segment count ``n``: ``target.n_segments`` (the wire's ``n_segments`` is checked
+  by ``robot.check_plan`` with the plan's fit to its wire), the
   ``n + 1`` points of ``predicted_points_mm`` and ``target_points_mm``, the ``n``
   ``errors.per_point_mm`` and feeds of the ``feeds`` report, ``compiled``'s per-segment
   lists, and its ``n_pinches`` = the sum of the counts;
@@ -147,10 +148,10 @@ def _segment_counts(plan: _Plan) -> str:
     if plan.n is None:
         return ""
     n, doc = plan.n, plan.doc
-    for name in ("wire.n_segments", "target.n_segments"):
-        value = _get(doc, name)
-        if value is not _MISSING and value != n:
-            return f"{name} = {value!r} but commands has {n} segment(s)"
+    # (wire.n_segments against the commands: robot.check_plan's whole-plan check)
+    value = _get(doc, "target.n_segments")
+    if value is not _MISSING and value != n:
+        return f"target.n_segments = {value!r} but commands has {n} segment(s)"
     sized = [("predicted_points_mm", n + 1), ("target_points_mm", n + 1),
              ("errors.per_point_mm", n), ("compiled.roll_error_deg", n),
              ("compiled.feed_error_mm", n)]

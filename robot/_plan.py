@@ -112,6 +112,18 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
     level, cal_msg = _match_pinch_level(calibration, profile)
     if cal_msg:
         mismatches.append(cal_msg)
+    # never overridable, first: the hardware, the plan as a whole, its copies agreeing
+    robot_limits = profile.hardware_limits()
+    try:
+        commands.check_limits(robot_limits)
+    except ValueError as exc:
+        raise PlanRefusedError(f"plan refused: outside the limits of profile "
+                               f"{profile.name!r}: {exc}") from None
+    whole = _whole_plan_refusal(wire, commands)
+    if whole:
+        raise PlanRefusedError(f"plan refused: {whole}; re-plan it (a plan edited by hand "
+                               "and re-sealed is still checked as a whole)")
+    check_agreement(document)  # the verdicts below are read from a consistent plan
     penetration = None if penetration_ok else _penetration(document)
     if penetration and not force:
         raise PlanRefusedError(f"plan refused: {penetration}; nothing was sent. Re-plan "
@@ -124,17 +136,6 @@ def check_plan(document: dict[str, Any], profile: RobotProfile, *,
             "plan refused: " + "; ".join(mismatches)
             + ". Re-plan with this profile (or load the plan's profile with --profile); "
             "--force runs it anyway")
-    robot_limits = profile.hardware_limits()
-    try:
-        commands.check_limits(robot_limits)
-    except ValueError as exc:
-        raise PlanRefusedError(f"plan refused: outside the limits of profile "
-                               f"{profile.name!r}: {exc}") from None
-    whole = _whole_plan_refusal(wire, commands)
-    if whole:
-        raise PlanRefusedError(f"plan refused: {whole}; re-plan it (a plan edited by hand "
-                               "and re-sealed is still checked as a whole)")
-    check_agreement(document)  # never overridable either
     return CheckedPlan(document=document, wire=wire, calibration=calibration,
                        limits=limits, commands=commands, pinch_level=level,
                        warnings=tuple(mismatches))

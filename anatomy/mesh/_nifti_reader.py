@@ -23,7 +23,7 @@ def read_nifti_labels(path: Path) -> LabelVolume:
         data = np.asanyarray(img.dataobj)
     except Exception as exc:  # noqa: BLE001 - nibabel raises many types on bad bytes
         raise MeshFileError(f"label map {path}: cannot be read as NIfTI ({type(exc).__name__}: "
-                            f"{str(exc)[:120]}); is the file complete?") from None
+                            f"{' '.join(str(exc).split())[:120]}); is the file complete?") from None
     data = np.squeeze(data)
     if data.ndim != 3:
         raise MeshFileError(f"label map {path}: {data.ndim}-D image; a label map is 3-D")

@@ -38,7 +38,7 @@ def read_nrrd_labels(path: Path, label: int | None = None) -> LabelVolume:
         data, header = nrrd.read(str(path))
     except Exception as exc:  # noqa: BLE001 - pynrrd raises several types on bad bytes
         raise MeshFileError(f"label map {path}: cannot be read as NRRD ({type(exc).__name__}: "
-                            f"{str(exc)[:120]}); is the file complete?") from None
+                            f"{' '.join(str(exc).split())[:120]}); is the file complete?") from None
     space_name = str(header.get("space", "")).strip().lower()
     if space_name not in _SPACES:
         raise MeshFileError(f"label map {path}: space {header.get('space')!r} is not a patient "

@@ -89,6 +89,7 @@ EDITS = [
     ("anatomy.fit_check.min_clearance_mm", -0.6,
      r"anatomy\.fit_check\.min_clearance_mm = -0\.6 but its clearance_mesh_mm"),
     ("lumen.min_clearance_mm", -1.0, r"lumen\.min_clearance_mm = -1\.0 but"),
+    ("lumen.feasible", False, r"lumen\.feasible = false disagrees"),
 ]
 
 

@@ -101,7 +101,7 @@ def test_rolls_deg_must_be_the_radians_within_1e_6_deg(i, scale, sign):
     (lambda d: d["calibration"].update(theta_per_pinch_deg=7.5), "theta_per_pinch_deg = 7.5"),
     (lambda d: d["commands"]["counts"].__setitem__(2, 3), r"predicted_points_mm\[\d+\] is"),
     (lambda d: d["commands"]["feeds_mm"].__setitem__(0, 2.5), r"predicted_points_mm\[\d+\]"),
-    (lambda d: d["wire"].update(n_segments=9), "wire.n_segments = 9 but commands has 10"),
+    (lambda d: d.update(target={"n_segments": 9}), "target.n_segments = 9 but commands has 10"),
     (lambda d: d["predicted_points_mm"].pop(), "predicted_points_mm has 10 entries"),
 ])
 def test_other_copies_must_agree(edit, names):
