@@ -44,7 +44,8 @@ class SchedulerError(TipplanError):
 
 
 def check_scheduler_address(address: str) -> str:
-    """``address`` if it is ``SCHEME://HOST:PORT`` (tcp, tls, ws, wss, ucx) or ``inproc://..``.
+    """``address`` if it is ``SCHEME://HOST:PORT`` (tcp, tls, ws, wss, ucx; an IPv6 host in
+    brackets) or ``inproc://..``.
 
     Raises
     ------
@@ -58,8 +59,16 @@ def check_scheduler_address(address: str) -> str:
         raise SchedulerError(f"--scheduler {address!r} is not a scheduler address; {hint}")
     if scheme == "inproc":
         return text
-    host, colon, port = rest.rpartition(":")
-    if not colon or not host or "/" in rest:
+    if rest.startswith("["):  # [IPv6]:PORT
+        host, _, tail = rest[1:].partition("]")
+        colon, port = tail[:1], tail[1:]
+    else:
+        host, colon, port = rest.rpartition(":")
+        if not colon:
+            host = rest
+    if not host or "/" in rest:
+        raise SchedulerError(f"--scheduler {address!r} is not SCHEME://HOST:PORT; {hint}")
+    if colon != ":":
         raise SchedulerError(f"--scheduler {address!r} has no port; {hint}")
     if not (port.isdigit() and 1 <= int(port) <= 65535):
         raise SchedulerError(f"--scheduler {address!r}: port {port!r} is not a number in "
@@ -79,9 +88,12 @@ def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         Unreachable, refused, or no handshake within ``timeout_s``.
     """
     from distributed.comm import connect  # noqa: PLC0415
+    from distributed.security import Security  # noqa: PLC0415
 
     async def handshake() -> None:
-        comm = await connect(address, timeout=timeout_s)
+        # the TLS settings of the Dask configuration, as distributed.Client uses them
+        args = Security().get_connection_args("client")
+        comm = await connect(address, timeout=timeout_s, **args)
         await comm.close()
 
     try:
@@ -92,9 +104,11 @@ def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
                              "not answer, or nothing listens); check the address and that "
                              "'dask scheduler' runs there (--connect-timeout S waits longer)"
                              ) from None
-    except (OSError, ValueError) as exc:
-        raise SchedulerError(f"--scheduler {address}: cannot connect ({exc}); check the "
-                             "address and that 'dask scheduler' runs there") from None
+    except (OSError, ValueError, TypeError) as exc:  # TypeError: tls:// without TLS set up
+        reason = " ".join(str(exc).split())[:200]
+        raise SchedulerError(f"--scheduler {address}: cannot connect ({reason}); check the "
+                             "address, the Dask configuration for its protocol, and that "
+                             "'dask scheduler' runs there") from None
 
 
 @dataclass
@@ -153,7 +167,7 @@ def dask_client(scheduler: str | None, workers: int,
 
 def finished_case_ids(out: Path, retry_failed: bool = False) -> set[str]:
     """Cases in the journal (failed ones too, unless ``retry_failed``)."""
-    return {r["case_id"] for r in read_jsonl(out / CASES)
+    return {r["case_id"] for r in read_jsonl(out / CASES, "case_id")
             if r.get("status") == "ok" or not retry_failed}
 
 
@@ -196,8 +210,8 @@ def run_study(cases: list[Case], settings: StudySettings, out: Path, *,
     groups: dict[str, list[Case]] = {}
     for c in pending:
         groups.setdefault(c.patient_id, []).append(c)
-    results = {r["case_id"]: r for r in read_jsonl(out / CASES)}
-    patients = {r["patient_id"]: r for r in read_jsonl(out / PATIENTS)}
+    results = {r["case_id"]: r for r in read_jsonl(out / CASES, "case_id")}
+    patients = {r["patient_id"]: r for r in read_jsonl(out / PATIENTS, "patient_id")}
     cases_j, patients_j = Journal(out / CASES), Journal(out / PATIENTS)
     failed = ran = 0
     t0 = time.perf_counter()

@@ -34,8 +34,9 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def read_jsonl(path: Path) -> list[dict[str, Any]]:
-    """Rows of a JSON-lines journal; a torn last line (a kill mid-write) is skipped."""
+def read_jsonl(path: Path, key: str | None = None) -> list[dict[str, Any]]:
+    """Rows of a JSON-lines journal; a torn last line (a kill mid-write) is skipped, and so
+    is a line that is not a JSON object (with ``key``: one that lacks it)."""
     if not path.exists():
         return []
     rows = []
@@ -45,9 +46,11 @@ def read_jsonl(path: Path) -> list[dict[str, Any]]:
             if not line:
                 continue
             try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:
+                row = json.loads(line)
+            except (json.JSONDecodeError, RecursionError):
                 continue
+            if isinstance(row, dict) and (key is None or isinstance(row.get(key), str)):
+                rows.append(row)
     return rows
 
 

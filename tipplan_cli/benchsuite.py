@@ -214,8 +214,8 @@ def anatomy_tasks(calibration: Calibration, limits: HardwareLimits, *,
                 continue
             try:
                 ports = anatomy.load_vessel(mesh, units=units).ports
-            except TipplanError:
-                continue
+            except TipplanError:  # a row that says why, not a silent skip
+                ports = [None, None]
             for j in range(1, len(ports)):
                 tasks.append(_AnatomyTask(f"{name} port0_port{j}", str(mesh), f"port0_port{j}",
                                           units, profile_path, calibration, limits,

@@ -82,6 +82,10 @@ def fit_servo_curve(beta_deg: Any, theta_rad: Any) -> ServoCurve:
                                 f"{beta.size} and {theta.size}")
     if not (np.all(np.isfinite(beta)) and np.all(np.isfinite(theta))):
         raise InvalidValueError("beta_deg, theta_rad: every value must be finite")
+    if beta.size and not (beta.min() >= 0.0 and beta.max() <= 360.0):
+        bad = float(beta[(beta < 0.0) | (beta > 360.0)][0])
+        raise InvalidValueError(f"beta_deg = {bad!r} is invalid; allowed: servo settings in "
+                                "[0, 360] degrees (as calibration.beta_deg)")
     levels, which = np.unique(beta, return_inverse=True)
     if levels.size < 2:
         raise InvalidValueError(f"beta_deg: need trials at >= 2 distinct levels, got "

@@ -120,3 +120,25 @@ def test_bench_jobs_1000000_runs_on_the_machine(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"--jobs 1000000 is more than the {machine_cpus()} CPU(s)" in err
     assert (out / "bench.json").exists()
+
+
+def test_servo_settings_outside_a_turn_are_refused(tmp_path, capsys):
+    curve = tmp_path / "curve.csv"
+    curve.write_text("beta_deg,chord_mm\n1e308,18.7\n40,18.8\n")
+    assert main(["calibrate", "--curve", str(curve), "--beta", "40"]) == 2
+    assert "beta_deg = 1e+308 is invalid; allowed: servo settings in [0, 360]" in \
+        _one_error_line(capsys)
+
+
+def test_a_broken_bench_mesh_is_a_row_that_says_why(tmp_path):
+    import robot
+    from tipplan_cli import benchsuite
+
+    name = sorted(benchsuite.REAL_MESH_UNITS)[0]
+    (tmp_path / name).write_bytes(b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 1 2")
+    prof = robot.load_profile()
+    tasks = benchsuite.anatomy_tasks(prof.calibration(), prof.hardware_limits(),
+                                     phantom_paths=(), meshes_dir=tmp_path)
+    (row,) = benchsuite.anatomy_targets(tasks)
+    assert row["status"] == "refused" and name in row["reason"]
+    assert "no triangles" in row["reason"]

@@ -45,6 +45,11 @@ def _refused(args: list[str], capsys) -> str:
     (["--patients", "1", "--connect-timeout", "5"], "--connect-timeout is for --scheduler"),
     (["--patients", "1", "--scheduler", "tcp://127.0.0.1:8786", "--connect-timeout", "nan"],
      "--connect-timeout nan is invalid"),
+    (["--patients", "1", "--scheduler", "tcp://[::1]"], "'tcp://[::1]' has no port"),
+    (["--patients", "1", "--scheduler", "tls://127.0.0.1:1", "--connect-timeout", "1"],
+     "tls://127.0.0.1:1: cannot connect"),
+    (["--patients", "1", "--paths", "ica_pcom,ica_mca,ica_pcom"],
+     "--paths names ica_pcom more than once"),
 ])
 def test_refused_before_any_work(tmp_path, capsys, args, message):
     out = tmp_path / "study"
@@ -138,3 +143,15 @@ def test_scheduler_addresses():
     for bad in ("127.0.0.1:8786", "tcp://:8786", "tcp://host:0", "tcp://host:", "http://h:1"):
         with pytest.raises(SchedulerError):
             check_scheduler_address(bad)
+
+
+def test_a_journal_with_foreign_lines_is_read_around_them(tmp_path):
+    from cohort import finished_case_ids, read_jsonl
+
+    (tmp_path / "cases.jsonl").write_text(
+        '[1, 2]\n"text"\n{"no": "id"}\n{"case_id": 7}\n'
+        '{"case_id": "p0000:ica_pcom", "status": "ok"}\n{"case_id": "p0000:ica_mca", '
+        '"status": "failed"}\n{"case_id": "torn', encoding="utf-8")
+    assert finished_case_ids(tmp_path) == {"p0000:ica_pcom", "p0000:ica_mca"}
+    assert finished_case_ids(tmp_path, retry_failed=True) == {"p0000:ica_pcom"}
+    assert len(read_jsonl(tmp_path / "cases.jsonl")) == 4  # the JSON objects

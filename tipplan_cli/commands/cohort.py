@@ -79,6 +79,10 @@ def _paths(text: str | None) -> tuple[str, ...] | None:
         raise InvalidValueError("--paths is empty; give names like ica_pcom,ica_mca")
     for s in paths:
         parse_path_name(s)
+    twice = sorted({s for s in paths if paths.count(s) > 1})
+    if twice:
+        raise InvalidValueError(f"--paths names {', '.join(twice)} more than once; give each "
+                                "path once")
     return paths
 
 
