@@ -458,7 +458,18 @@ def labelmap_cases(work: Path, rng: np.random.Generator, add) -> None:
         "a singular affine": nii("singular.nii", grid(np.uint8, 1), np.diag([0.5, 0.5, 0, 1])),
         "two labels, no --label": nii("two.nii", two),
         "a closed cube (no open ends)": nii("cube.nii", grid(np.uint8, 1, (slice(2, 8),) * 3)),
+        "voxels of 1e-10 mm": nii("tiny.nii", grid(np.uint8, 1), np.diag([1e-10] * 3 + [1])),
+        "voxels of 1e10 mm": nii("giant.nii", grid(np.uint8, 1), np.diag([1e10] * 3 + [1])),
     }
+    raw = (d / "one.nii").read_bytes()  # header (348 bytes), extension flag, 1000 voxels
+    h = nib.Nifti1Header.from_fileobj(io.BytesIO(raw))
+    h["qform_code"], h["sform_code"], h["srow_y"] = 0, 2, [0.0, np.nan, 0.0, 0.0]
+    (d / "nanspace.nii").write_bytes(h.binaryblock + raw[348:])
+    files["NaN in the voxel-to-world matrix"] = d / "nanspace.nii"
+    h = nib.Nifti1Header.from_fileobj(io.BytesIO(raw))
+    h.set_data_shape((2000, 2000, 2000))  # 8 GB claimed, 1000 bytes there
+    (d / "claims.nii").write_bytes(h.binaryblock + raw[348:])
+    files["a header claiming 2000^3 voxels"] = d / "claims.nii"
     raw = (d / "cube.nii").read_bytes()
     (d / "cut.nii").write_bytes(raw[: len(raw) // 2])
     files["a truncated .nii"] = d / "cut.nii"
@@ -543,7 +554,9 @@ def value_cases(work: Path, add) -> None:
     afile = d / "afile"
     afile.write_text("keep me")
     curve = {"text": "beta_deg,chord_mm\n40,abc\n", "nan": "beta_deg,chord_mm\n40,nan\n",
-             "header only": "beta_deg,chord_mm\n", "no header": "40,18.7\n"}
+             "header only": "beta_deg,chord_mm\n", "no header": "40,18.7\n",
+             "beta 1e308": "beta_deg,chord_mm\n1e308,18.7\n40,18.8\n",
+             "beta -5": "beta_deg,chord_mm\n-5,18.7\n40,18.8\n"}
     for k, text in curve.items():
         (d / f"curve_{k.replace(' ', '_')}.csv").write_text(text)
     rt = ["bench", "--parts", "round-trip", "--shapes", "C"]
@@ -665,6 +678,12 @@ def cohort_cases(work: Path, add) -> None:
         ("--scheduler tcp://127.0.0.1:abc", [*pop, "--scheduler", "tcp://127.0.0.1:abc"]),
         ("--scheduler tcp://127.0.0.1:99999", [*pop, "--scheduler", "tcp://127.0.0.1:99999"]),
         ("--scheduler 127.0.0.1:8786 (no scheme)", [*pop, "--scheduler", "127.0.0.1:8786"]),
+        ("--scheduler tcp://[::1] (no port)", [*pop, "--scheduler", "tcp://[::1]"]),
+        ("--scheduler tcp://host:8786/path", [*pop, "--scheduler", "tcp://host:8786/path"]),
+        ("--scheduler tls:// without TLS set up", [*pop, "--scheduler", "tls://127.0.0.1:1",
+                                                   "--connect-timeout", "2"]),
+        ("--scheduler ucx://", [*pop, "--scheduler", "ucx://127.0.0.1:1", "--connect-timeout",
+                                "2"]),
         ("--scheduler: nothing listens", [*pop, "--scheduler", "tcp://127.0.0.1:1",
                                           "--connect-timeout", "2"]),
         ("--scheduler: accepts, never speaks (default timeout)", [*pop, "--scheduler", silent]),
@@ -677,6 +696,7 @@ def cohort_cases(work: Path, add) -> None:
         ("--paths ica_port13", [*pop, "--paths", "ica_port13"]),
         ("--paths ','", [*pop, "--paths", ","]),
         ("--paths icapcom", [*pop, "--paths", "icapcom"]),
+        ("--paths ica_pcom,ica_pcom", [*pop, "--paths", "ica_pcom,ica_pcom"]),
         ("--patients 1000000000", ["cohort", "--patients", "1000000000"]),
         ("--patients 0", ["cohort", "--patients", "0"]),
         ("--patients -5", ["cohort", "--patients", "-5"]),

@@ -50,6 +50,33 @@ class LabelVolume:
 
 # label values must fit a 32-bit integer (3D Slicer's label values do)
 _MAX_LABEL = 2**31 - 1
+# a large CT angiogram is 512 x 512 x 1024 voxels; a header claiming more is refused
+# before the voxels are allocated (a damaged header, or a memory bomb: they are held as
+# 8-byte labels)
+MAX_VOXELS = 512 * 512 * 1024
+
+
+def check_voxel_count(shape: tuple[int, ...], itemsize: int, source: str,
+                      available_bytes: int | None = None) -> None:
+    """Refuse, before reading, a header whose voxels cannot be meant or are not there.
+
+    Parameters
+    ----------
+    shape : the voxel grid the header states
+    itemsize : bytes per voxel
+    available_bytes : bytes of voxel data the file holds (uncompressed files), if known
+    """
+    count = 1
+    for n in shape:
+        count *= max(int(n), 0)
+    if count > MAX_VOXELS:
+        raise MeshFileError(f"label map {source}: the header states {count:,} voxels "
+                            f"({' x '.join(str(int(n)) for n in shape)}), more than a label "
+                            f"map holds (at most {MAX_VOXELS:,}); is the file damaged?")
+    if available_bytes is not None and count * itemsize > available_bytes:
+        raise MeshFileError(f"label map {source}: the header states {count * itemsize:,} "
+                            f"bytes of voxels, the file holds {max(available_bytes, 0):,}; "
+                            "is the file complete?")
 
 
 def whole_number_labels(data: np.ndarray, source: str) -> np.ndarray:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import MeshFileError
-from ._labelmap import LabelVolume, check_affine, whole_number_labels
+from ._labelmap import LabelVolume, check_affine, check_voxel_count, whole_number_labels
 
 # NIfTI xyzt_units -> mm
 _UNIT_MM = {"mm": 1.0, "meter": 1000.0, "micron": 1e-3, "unknown": 1.0}
@@ -20,7 +20,14 @@ def read_nifti_labels(path: Path) -> LabelVolume:
 
     try:
         img = nib.load(str(path))
+        hdr = img.header
+        compressed = str(path).lower().endswith(".gz")
+        check_voxel_count(hdr.get_data_shape(), hdr.get_data_dtype().itemsize, str(path),
+                          None if compressed else
+                          Path(path).stat().st_size - int(getattr(img.dataobj, "offset", 0)))
         data = np.asanyarray(img.dataobj)
+    except MeshFileError:
+        raise
     except Exception as exc:  # noqa: BLE001 - nibabel raises many types on bad bytes
         raise MeshFileError(f"label map {path}: cannot be read as NIfTI ({type(exc).__name__}: "
                             f"{' '.join(str(exc).split())[:120]}); is the file complete?") from None

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import MeshFileError
-from ._labelmap import LabelVolume, check_affine, whole_number_labels
+from ._labelmap import LabelVolume, check_affine, check_voxel_count, whole_number_labels
 
 _SPACES = {"left-posterior-superior": "LPS", "lps": "LPS",
            "right-anterior-superior": "RAS", "ras": "RAS"}
@@ -35,7 +35,11 @@ def read_nrrd_labels(path: Path, label: int | None = None) -> LabelVolume:
     import nrrd  # noqa: PLC0415 - only for label maps
 
     try:
+        head = nrrd.read_header(str(path))
+        check_voxel_count(tuple(head.get("sizes", ())), 1, str(path))
         data, header = nrrd.read(str(path))
+    except MeshFileError:
+        raise
     except Exception as exc:  # noqa: BLE001 - pynrrd raises several types on bad bytes
         raise MeshFileError(f"label map {path}: cannot be read as NRRD ({type(exc).__name__}: "
                             f"{' '.join(str(exc).split())[:120]}); is the file complete?") from None

@@ -209,3 +209,25 @@ def test_label_values_that_cannot_be_labels(tmp_path):
     nib.save(nib.Nifti1Image(data, A), str(tmp_path / "float.nii"))
     cube = load_vessel(tmp_path / "float.nii", keep="all")
     assert np.ptp(cube.vertices, axis=0) == pytest.approx([6.0, 6.0, 6.0], abs=0.5)
+
+
+def test_a_header_claiming_more_voxels_than_there_are_is_refused_before_reading(tmp_path):
+    import io
+
+    save_nifti(tmp_path / "one.nii", np.ones((10, 10, 10), np.uint8), np.eye(4))
+    raw = (tmp_path / "one.nii").read_bytes()
+    for shape, says in (((2000, 2000, 2000), r"8,000,000,000 voxels \(2000 x 2000 x 2000\), "
+                                             r"more than a label map holds"),
+                        ((100, 100, 100), "states 1,000,000 bytes of voxels, the file holds "
+                                          "1,000")):
+        h = nib.Nifti1Header.from_fileobj(io.BytesIO(raw))
+        h.set_data_shape(shape)
+        (tmp_path / "claims.nii").write_bytes(h.binaryblock + raw[348:])
+        with pytest.raises(MeshFileError, match=says):
+            load_vessel(tmp_path / "claims.nii")
+    nrrd_text = ("NRRD0004\ntype: uint8\ndimension: 3\nspace: left-posterior-superior\n"
+                 "sizes: 2000 2000 2000\nspace directions: (1,0,0) (0,1,0) (0,0,1)\n"
+                 "encoding: raw\n\n")
+    (tmp_path / "claims.nrrd").write_bytes(nrrd_text.encode() + bytes(1000))
+    with pytest.raises(MeshFileError, match="8,000,000,000 voxels"):
+        load_vessel(tmp_path / "claims.nrrd")
