@@ -263,6 +263,14 @@ def _feeds(plan: _Plan) -> str:
     return ""
 
 
+def _stored_min(field: str, low: float | None, values_field: str,
+                values: np.ndarray | None, tol: float) -> str:
+    """A stored minimum against the list it is the minimum of (within ``tol``)."""
+    if low is None or values is None or not values.size or abs(values.min() - low) <= tol:
+        return ""
+    return f"{field} = {low!r} but {values_field} reach down to {float(values.min())!r} mm"
+
+
 def _fit_check(plan: _Plan) -> str:
     fit = _get(plan.doc, "anatomy.fit_check")
     if not isinstance(fit, dict):
@@ -273,10 +281,10 @@ def _fit_check(plan: _Plan) -> str:
     key = {"mesh": "clearance_mesh_mm", "centerline": "clearance_centerline_mm"}.get(
         method if isinstance(method, str) else "")
     values = _numbers(fit.get(key)) if key else None
-    if low is not None and values is not None and values.size \
-            and abs(values.min() - low) > 2 * half:
-        return (f"anatomy.fit_check.min_clearance_mm = {low!r} but its {key} reach down to "
-                f"{float(values.min())!r} mm")
+    msg = _stored_min("anatomy.fit_check.min_clearance_mm", low,
+                      f"anatomy.fit_check.{key}", values, 2 * half)
+    if msg:
+        return msg
     flag = fit.get("penetrates_wall")
     if low is not None and isinstance(flag, bool) and (
             (flag and low > half) or (not flag and low < -half)):
@@ -294,10 +302,10 @@ def _lumen(plan: _Plan) -> str:
     low, need = _number(lumen.get("min_clearance_mm")), _number(lumen.get(
         "required_clearance_mm"))
     along = _numbers(_get(lumen, "clearance_along_wire.clearance_mm"))
-    if low is not None and along is not None and along.size \
-            and abs(along.min() - low) > 0.5e-5 + 1e-12:
-        return (f"lumen.min_clearance_mm = {low!r} but lumen.clearance_along_wire reaches "
-                f"down to {float(along.min())!r} mm")
+    msg = _stored_min("lumen.min_clearance_mm", low, "lumen.clearance_along_wire.clearance_mm",
+                      along, 0.5e-5 + 1e-12)  # rounded to 5 decimals there
+    if msg:
+        return msg
     if low is None or need is None:
         return ""
     violation = max(0.0, need - low)

@@ -87,7 +87,7 @@ EDITS = [
     ("errors.rms_mm", 0.001, r"errors\.rms_mm = 0\.001 but errors\.per_point_mm give"),
     ("errors.per_point_mm.0", 0.0, r"errors\.per_point_mm\[0\] = 0\.0 mm is not the distance"),
     ("anatomy.fit_check.min_clearance_mm", -0.6,
-     r"anatomy\.fit_check\.min_clearance_mm = -0\.6 but its clearance_mesh_mm"),
+     r"anatomy\.fit_check\.min_clearance_mm = -0\.6 but anatomy\.fit_check\.clearance_mesh_mm"),
     ("lumen.min_clearance_mm", -1.0, r"lumen\.min_clearance_mm = -1\.0 but"),
     ("lumen.feasible", False, r"lumen\.feasible = false disagrees"),
 ]
