@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import MeshFileError
-from ._labelmap import LabelVolume, check_affine
+from ._labelmap import LabelVolume, check_affine, check_voxel_count, whole_number_labels
 
 _SPACES = {"left-posterior-superior": "LPS", "lps": "LPS",
            "right-anterior-superior": "RAS", "ras": "RAS"}
@@ -35,10 +35,14 @@ def read_nrrd_labels(path: Path, label: int | None = None) -> LabelVolume:
     import nrrd  # noqa: PLC0415 - only for label maps
 
     try:
+        head = nrrd.read_header(str(path))
+        check_voxel_count(tuple(head.get("sizes", ())), 1, str(path))
         data, header = nrrd.read(str(path))
+    except MeshFileError:
+        raise
     except Exception as exc:  # noqa: BLE001 - pynrrd raises several types on bad bytes
         raise MeshFileError(f"label map {path}: cannot be read as NRRD ({type(exc).__name__}: "
-                            f"{str(exc)[:120]}); is the file complete?") from None
+                            f"{' '.join(str(exc).split())[:120]}); is the file complete?") from None
     space_name = str(header.get("space", "")).strip().lower()
     if space_name not in _SPACES:
         raise MeshFileError(f"label map {path}: space {header.get('space')!r} is not a patient "
@@ -74,11 +78,5 @@ def read_nrrd_labels(path: Path, label: int | None = None) -> LabelVolume:
     A = np.eye(4)
     A[:3, :3] = dirs.T * scale  # column i: the step along axis i
     A[:3, 3] = np.asarray(header.get("space origin", np.zeros(3)), dtype=float) * scale
-    if not np.issubdtype(data.dtype, np.integer):
-        rounded = np.rint(data)
-        if not np.allclose(rounded, data):
-            raise MeshFileError(f"label map {path}: voxels are not whole numbers (an intensity "
-                                "image, not a segmentation?)")
-        data = rounded
-    return LabelVolume(data.astype(np.int64), check_affine(A, str(path)), _SPACES[space_name],
-                       names)
+    return LabelVolume(whole_number_labels(data, str(path)), check_affine(A, str(path)),
+                       _SPACES[space_name], names)
