@@ -9,7 +9,9 @@ The model has one draw per wire and independent draws per pinch and per segment:
 - ``roll_sigma_rad``: error of each absolute nozzle roll;
 - ``feed_sigma_mm``: error of each feed.
 
-Used by the virtual robot (pinch by pinch) and by the paper benchmark (whole sequences).
+Used by the virtual robot (pinch by pinch), by the paper benchmark (whole sequences) and
+by the executed-result prediction of every plan (:mod:`plancore.robust`), whose default is
+:data:`TABLE_I_NOISE`, the one place the fitted noise is written down.
 """
 
 from __future__ import annotations
@@ -55,6 +57,20 @@ class ExecutionNoise:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+#: The execution noise fitted to the paper's Table I: what ``plan-tip bench`` (open loop,
+#: seed 0, 1000 wires per shape) and ``plan-tip bench --closed-loop`` fit, i.e.
+#: ``fit_execution_noise(paper_table_i(), rng=numpy.random.default_rng(0), n_wires=1000)``
+#: (``tests/plancore/test_robust.py`` re-fits it). Wire-to-wire 0.598 deg per pinch (the
+#: chord's 0.21 mm, held fixed), pinch scatter 2.245 deg, roll scatter 18.17 deg, feed
+#: 0.003 mm (the stage's spec, held fixed). Table I hardly constrains the roll scatter (the
+#: camera-plane errors of planar shapes depend on it at second order; the fit's standard
+#: error exceeds its value): it is the least certain and, on 3D tips, the largest term.
+#: A robot profile may override it (``[execution]``, :meth:`robot.RobotProfile.execution_noise`).
+TABLE_I_NOISE = ExecutionNoise(wire_theta_sigma_rad=0.010444039925514317,
+                               pinch_theta_sigma_rad=0.03917731360840817,
+                               roll_sigma_rad=0.3171906348272216, feed_sigma_mm=0.003)
 
 
 @dataclass(frozen=True)

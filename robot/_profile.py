@@ -23,6 +23,7 @@ from typing import Any
 
 from plancore import Calibration, HardwareLimits
 from plancore.calibration import calibrate_from_chord
+from plancore.execution import TABLE_I_NOISE, ExecutionNoise
 from plancore.mechanics import WireMechanics
 
 from ._errors import ProfileError
@@ -102,6 +103,14 @@ _OPTIONAL_SPEC: dict[str, dict[str, tuple[Any, float | None, float | None, bool]
         "friction_source": (str, None, None, False),
         "tip_force_limit_n": (_NUM, 1e-3, 100.0, False),
         "force_limit_source": (str, None, None, False),
+    },
+    # open-loop execution noise (1 sigma) the plans' executed result is predicted with;
+    # a key left out keeps plancore's Table I fit (plancore.execution.TABLE_I_NOISE)
+    "execution": {
+        "wire_theta_sigma_deg": (_NUM, 0.0, 30.0, False),
+        "pinch_theta_sigma_deg": (_NUM, 0.0, 30.0, False),
+        "roll_sigma_deg": (_NUM, 0.0, 180.0, False),
+        "feed_sigma_mm": (_NUM, 0.0, 5.0, False),
     },
 }
 # the paper's wire (ARROW Marked Spring, 0.64 mm, 20 mm tip) and the planner's margin
@@ -279,6 +288,27 @@ class RobotProfile:
             friction_source=str(w("friction_source")),
             force_limit_source=str(w("force_limit_source")), name=str(w("name")))
 
+    # -- how the robot executes ------------------------------------------------------
+    def execution_noise(self) -> ExecutionNoise:
+        """Open-loop execution noise (rad, mm): the ``[execution]`` sigmas where the
+        profile gives them, else the Table I fit (:data:`plancore.execution.TABLE_I_NOISE`)."""
+        ex = self.settings.get("execution", {})
+        base = TABLE_I_NOISE
+        return ExecutionNoise(
+            wire_theta_sigma_rad=_deg_or(ex, "wire_theta_sigma_deg", base.wire_theta_sigma_rad),
+            pinch_theta_sigma_rad=_deg_or(ex, "pinch_theta_sigma_deg",
+                                          base.pinch_theta_sigma_rad),
+            roll_sigma_rad=_deg_or(ex, "roll_sigma_deg", base.roll_sigma_rad),
+            feed_sigma_mm=float(ex.get("feed_sigma_mm", base.feed_sigma_mm)))
+
+    @property
+    def execution_noise_source(self) -> str:
+        """Where :meth:`execution_noise` comes from, for the plan document."""
+        given = sorted(self.settings.get("execution", {}))
+        if not given:
+            return "Table I fit (plancore.execution.TABLE_I_NOISE)"
+        return f"profile [execution] {', '.join(given)}; the rest the Table I fit"
+
     # -- what the planner sees --------------------------------------------------------
     def hardware_limits(self) -> HardwareLimits:
         """plancore's limits value: max pinches, roll grid, feed range, roll travel."""
@@ -297,6 +327,10 @@ class RobotProfile:
             raise ProfileError(f"profile {self.name}: pinch level {level} does not exist; "
                                f"it has {len(self.pinch_levels)}")
         return self.pinch_levels[level].calibration
+
+
+def _deg_or(table: dict[str, Any], key: str, default_rad: float) -> float:
+    return math.radians(table[key]) if key in table else float(default_rad)
 
 
 def default_profile_text() -> str:

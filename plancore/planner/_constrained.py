@@ -26,6 +26,7 @@ from ._lumen import (
     PROFILE_SPACING_MM,
     Lumen,
     LumenModel,
+    along_wire,
 )
 from ._nlp import TARGET_KNOTS, GeneralSolution, general_nlp
 
@@ -217,18 +218,11 @@ def lumen_report(lumen: Lumen, model: LumenModel | None, points_working: np.ndar
     """
     n = feeds.size
     s_joint = joint_arc_lengths(feeds)
-    s_list, p_list, seg_list = [], [], []
-    for i in range(n):  # chord i: base-first joint i -> i + 1, segment n - i
-        length = float(np.linalg.norm(points_working[i + 1] - points_working[i]))
-        k = max(2, math.ceil(length / PROFILE_SPACING_MM) + 1)
-        t = np.linspace(0.0, 1.0, k)[(0 if i == 0 else 1):]
-        p_list.append(points_working[i] + t[:, None] * (points_working[i + 1]
-                                                        - points_working[i]))
-        s_list.append(s_joint[i] + t * (s_joint[i + 1] - s_joint[i]))
-        seg_list.append(np.full(t.size, n - i))
-    pts = np.vstack(p_list)
-    s = np.concatenate(s_list)
-    seg = np.concatenate(seg_list)
+    # chord i: base-first joint i -> i + 1, segment n - i
+    a, chord, frac = along_wire(np.linalg.norm(np.diff(points_working, axis=0), axis=1))
+    pts = a @ points_working
+    s = s_joint[chord] + frac * (s_joint[chord + 1] - s_joint[chord])
+    seg = n - chord
     clear = lumen.wall_clearance(pts)
     w = int(np.argmin(clear))
     min_c = float(clear[w])

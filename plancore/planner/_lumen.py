@@ -184,6 +184,42 @@ def sample_matrix(n: int, per_segment: int = SAMPLES_PER_SEGMENT) -> tuple[np.nd
     return a, where
 
 
+def along_wire(chord_lengths_mm: np.ndarray, spacing_mm: float = PROFILE_SPACING_MM
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points every ``spacing_mm`` (at most) along the n straight chords of a wire, as
+    linear maps of its joints: the clearance profile's sampling (:func:`lumen_report`, and
+    the executed wires of :mod:`plancore.robust`, many shapes at once).
+
+    Chord i runs from base-first joint i to i + 1 (segment n - i); a chord of length L
+    gets ``max(2, ceil(L / spacing) + 1)`` evenly spaced points, its first point left out
+    after chord 0 (the joints are shared), so the base and every joint are included.
+
+    Parameters
+    ----------
+    chord_lengths_mm : (n,) float, mm, base-first chord lengths (the feeds, tip last)
+    spacing_mm : float, mm
+
+    Returns
+    -------
+    A : (m, n + 1) float, points = A @ joints (joints base first)
+    chord : (m,) int, the chord of each point
+    frac : (m,) float, its fraction along the chord
+    """
+    rows_c, rows_t = [], []
+    for i, length in enumerate(np.asarray(chord_lengths_mm, dtype=float)):
+        k = max(2, math.ceil(float(length) / spacing_mm) + 1)
+        t = np.linspace(0.0, 1.0, k)[(0 if i == 0 else 1):]
+        rows_c.append(np.full(t.size, i))
+        rows_t.append(t)
+    chord = np.concatenate(rows_c)
+    frac = np.concatenate(rows_t)
+    a = np.zeros((chord.size, len(chord_lengths_mm) + 1))
+    idx = np.arange(chord.size)
+    a[idx, chord] = 1 - frac
+    a[idx, chord + 1] += frac
+    return a, chord, frac
+
+
 class LumenModel:
     """The smooth lumen constraint for one plan's sample layout (n segments).
 
