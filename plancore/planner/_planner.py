@@ -35,6 +35,7 @@ from ..kinematics import (
 from ..metrics import ShapeErrors
 from ..types import Calibration, CommandSequence, HardwareLimits, Wire
 from ._align import Alignment, kabsch, rz
+from ._alternatives import runners_up
 from ._constrained import constrained_relax, lumen_report, refine_counts
 from ._exact import EXACT_MAX_SEGMENTS, exact_search
 from ._kernels import kernels_for
@@ -286,7 +287,7 @@ class Planner:
             errors=result["errors"], relaxed_rms_mm=result["relaxed_rms"],
             rounding=result["rounding"], solver=solver, target=target_info,
             planner=self.options.to_dict(), lumen=result.get("lumen"),
-            feeds_report=result.get("feeds"),
+            feeds_report=result.get("feeds"), alternatives=result["alternatives"],
         )
 
 
@@ -597,6 +598,7 @@ class _Run:
         problem = self._problem(target)
         best, naive_polished, relaxed_rolls = self.round(problem, u_relaxed)
         self.penalty = penalty
+        searched = (self.feeds.copy(), target)  # what the pool was polished on
         if penalty is not None:
             problem = self._problem(target)
             pool = sorted(self.pool, key=lambda c: c.cost)[:_LUMEN_CANDIDATES]
@@ -705,6 +707,12 @@ class _Run:
             lumen_out["hardware_active"] = _hardware_active(commands, self.limits)
             times["lumen_report"] = time.perf_counter() - t
 
+        t = time.perf_counter()
+        pool = self.kept or sorted(self.pool, key=lambda c: c.cost)
+        alternatives = (runners_up(self, pool, *searched, counts) if align == "base"
+                        else ())
+        times["alternatives"] = time.perf_counter() - t
+
         # lower bound: re-solve the relaxation from the final plan
         t = time.perf_counter()
         lb_cost = min(relaxed_cost, snapped.cost)
@@ -750,6 +758,7 @@ class _Run:
             "relaxed_rms": math.sqrt(max(lb_cost, 0.0)),
             "rounding": rounding, "solver": solver, "lumen": lumen_out,
             "feeds": None if constrained is None else constrained.feeds_info,
+            "alternatives": alternatives,
         }
 
 

@@ -145,6 +145,10 @@ class PlanResult:
     feeds_report : dict or None
         With free feeds or a lumen: the continuous and grid feeds and the loss of
         putting them on the stage grid (document field ``feeds``).
+    alternatives : tuple of planner Alternative
+        The run's runners-up on the hardware grid (other count vectors of the search,
+        :mod:`._alternatives`), for :mod:`plancore.robust`; not part of the document
+        (empty after :meth:`from_document`).
     """
 
     commands: CommandSequence
@@ -164,6 +168,7 @@ class PlanResult:
     extras: dict[str, Any] = field(default_factory=dict)
     lumen: dict[str, Any] | None = None
     feeds_report: dict[str, Any] | None = None
+    alternatives: tuple[Any, ...] = field(default=(), compare=False, repr=False)
 
     def with_extras(self, **fields: Any) -> PlanResult:
         """A copy whose document carries extra top-level fields (profile, anatomy, ...).
