@@ -21,6 +21,7 @@ import numpy as np
 from plancore import Calibration, HardwareLimits, Wire
 from plancore.fileio import write_atomic
 from plancore.planner import PlanResult, choose_segments, plan_tip
+from plancore.robust import ExecutedOptions, summary_lines
 
 from .outfolder import OutputFolder
 
@@ -32,6 +33,9 @@ NAVIGATION_FILES = ("navigation.json", "navigation.html", "navigation_torque_win
 SEQUENCE_FILES = {"csv": "sequence.csv", "lra": "sequence.lra.csv", "ybc": "sequence.ybc.csv",
                   "firmware": "sequence.firmware.txt", "json": "sequence.json"}
 
+
+# the executed result and the robust choice, as the CLI makes them (None: neither)
+DEFAULT_EXECUTED = ExecutedOptions()
 
 # every file a run may write, checked before the work (OutputFolder.check); stale ones
 # of an earlier run are removed if the folder's manifest says the tool wrote them
@@ -176,17 +180,31 @@ def _patient(target: Any, base_points: np.ndarray) -> np.ndarray:
     return base_points @ t[:3, :3].T + t[:3, 3]
 
 
+def _executed(plan: PlanResult, profile: Any, lumen: Any,
+              options: ExecutedOptions | None) -> tuple[PlanResult, dict[str, Any]]:
+    """The executed result under the profile's noise and the robust choice
+    (:mod:`plancore.robust`): the chosen plan and the document's ``executed`` field."""
+    if options is None:
+        return plan, {}
+    out = options.run(plan, lumen=lumen, default_noise=profile.execution_noise(),
+                      default_source=profile.execution_noise_source)
+    return out.plan, {"executed": out.document()}
+
+
 def plan_from_points(points_mm: np.ndarray, *, profile: Any, calibration: Calibration,
                      limits: HardwareLimits, force: bool = False,
+                     executed: ExecutedOptions | None = DEFAULT_EXECUTED,
                      **plan_options: Any) -> PipelineResult:
     """Plan a point target and compile it for ``profile``.
 
     ``plan_options`` go to :func:`plancore.planner.plan_tip` (``wire``,
     ``segment_length_mm``, ``align``, ``joints``, ``exact``, ``rng``, ``provenance``).
     ``force`` compiles a plan whose calibration or limits differ from the profile's.
+    ``executed``: the executed result and robust choice (None: neither).
     """
     plan = plan_tip(points_mm, calibration=calibration, limits=limits, **plan_options)
-    return _finish(plan, profile, None, None, force)
+    plan, extras = _executed(plan, profile, None, executed)
+    return _finish(plan, profile, None, None, force, extras)
 
 
 def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
@@ -197,6 +215,7 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                      auto_segments: tuple[int, ...] | None = None,
                      compare_unconstrained: bool = True,
                      base_points_mm: np.ndarray | None = None,
+                     executed: ExecutedOptions | None = DEFAULT_EXECUTED,
                      **plan_options: Any) -> PipelineResult:
     """Mesh (None = bundled phantom) -> named path -> tip target -> plan -> fit check.
 
@@ -205,7 +224,9 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     the lumen is planned too for comparison (``compare_unconstrained``). With
     ``auto_segments`` (candidate counts) the count is chosen by
     :func:`plancore.planner.choose_segments`. The fit check samples the whole wire
-    (every 0.05 mm of every segment), not only the joints.
+    (every 0.05 mm of every segment), not only the joints. ``executed`` predicts what
+    the wire will do under the profile's execution noise and, by default, chooses the
+    plan by it (:mod:`plancore.robust`; None: neither).
 
     ``base_points_mm`` (m, 3) replaces the target window as the shape to plan (in the
     target's base frame): the navigation objective plans the tip it chose this way, with
@@ -252,7 +273,10 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
         plan, segments_rows = choose_segments(lambda n: run(n, True), tuple(auto_segments))
     else:
         plan = run(None, True)
-    extras: dict[str, Any] = {}
+    # the wall as the executed wires meet it, also when the plan ignored it (--no-lumen)
+    wall = lum if lum is not None or executed is None else anatomy.lumen_for_target(
+        target, wire.diameter_mm, margin)
+    plan, extras = _executed(plan, profile, wall, executed)
     if segments_rows is not None:
         extras["segment_choice"] = {"candidates": segments_rows,
                                     "rule": "smallest n with RMS <= best (1 + 5 %) + 0.01 mm, "
@@ -505,6 +529,8 @@ def summary_text(result: PipelineResult) -> str:
         fr = plan.feeds_report
         lines.append(f"feeds    {fr['mode']}, on the {fr['grid_step_mm']:.6g} mm stage grid "
                      f"(rounding loss {fr['grid_rounding_loss_rms_mm']:+.5f} mm RMS, relaxed)")
+    if "executed" in plan.extras:
+        lines += summary_lines(plan.extras["executed"])
     s = plan.solver
     lines.append(f"solver   IPOPT {s.status} ({s.iterations} iterations, {s.nlp_solves} "
                  f"solves), {s.candidates} count vectors polished"

@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from plancore.robust import report_rows
+
 from ._geometry import tube_surface
 from ._html import write_report_html
 from ._scene import PlanScene, scene_from_points, scene_from_target
@@ -37,6 +39,7 @@ def _summary(plan: Any, scene: PlanScene, fit: Any) -> list[tuple[str, str]]:
                      + (" (touches the wall)" if c < 0 else "")))
     if fit is not None:
         rows.append(("wall penetration", "!yes" if fit.penetrates else "no"))
+    rows += report_rows(plan.extras.get("executed"))  # what the wire will do (open loop)
     rows.append(("turn the shaft after loading", f"{plan.global_roll_deg:+.1f} deg"))
     return rows
 

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.stats import norm
 
 from .._errors import check_finite_scalar, check_int
-from ..execution import ExecutionNoise
+from ..execution import TABLE_I_NOISE, ExecutionNoise
 from ..kinematics import forward_points
 from ..metrics import ShapeErrors
 from ..planner import Alignment, Lumen, LumenModel, PlanResult
@@ -326,20 +326,23 @@ def choose_robust(plan: PlanResult, *, noise: ExecutionNoise, lumen: Lumen | Non
     plans = [plan]
     t, c = time.perf_counter(), time.process_time()
     nominal_lumen = lumen_of(plan)
+    nominal_clear = (plan.lumen or {}).get("min_clearance_mm")
+    if nominal_lumen is not None and nominal_clear is None:
+        nominal_clear = _model_clearance(nominal_lumen, plan)
     if robust and plan.alternatives:
         plans += [alternative_plan(plan, alt) for alt in plan.alternatives]
         draws = standard_draws(n, m, samples, np.random.default_rng(select_ss))
         scores = []
         for i, p in enumerate(plans):
             lum = nominal_lumen if i == 0 else lumen_of(p)
-            clear = (plan.lumen or {}).get("min_clearance_mm") if i == 0 else None
-            if lum is not None and clear is None:
-                clear = _model_clearance(lum, p)
+            clear = nominal_clear if i == 0 or lum is None else _model_clearance(lum, p)
             scores.append(CandidateScore(
                 "nominal" if i == 0 else f"runner-up {i}", p.commands, p.rms_mm, clear,
                 simulate_executed(p.commands, theta, noise, draws, p.target_points_mm,
                                   lumen_plan=lum)))
-        ranked = pick(scores, rms_tolerance=rms_tolerance, keep_margin=plan.feasible)
+        keep = nominal_clear is not None and nominal_clear >= (
+            lumen.margin_mm - FEASIBILITY_TOLERANCE_MM)
+        ranked = pick(scores, rms_tolerance=rms_tolerance, keep_margin=keep)
         times.update(choice_wall=time.perf_counter() - t, choice_cpu=time.process_time() - c)
     else:
         ranked = []
@@ -357,7 +360,41 @@ def choose_robust(plan: PlanResult, *, noise: ExecutionNoise, lumen: Lumen | Non
         stats = nominal_stats
     times.update(report_wall=time.perf_counter() - t, report_cpu=time.process_time() - c)
     if not ranked:
-        ranked = [CandidateScore("nominal", plan.commands, plan.rms_mm,
-                                 (plan.lumen or {}).get("min_clearance_mm"), nominal_stats)]
+        ranked = [CandidateScore("nominal", plan.commands, plan.rms_mm, nominal_clear,
+                                 nominal_stats)]
     return RobustOutcome(chosen, plan, bool(robust), ranked, stats, nominal_stats, noise,
                          noise_source, seed, times)
+
+
+@dataclass(frozen=True)
+class ExecutedOptions:
+    """How a pipeline predicts the executed result and chooses (see :func:`choose_robust`).
+
+    Attributes
+    ----------
+    samples : int, simulated wires per plan
+    seed : int >= 0
+    robust : bool, choose by the executed criterion (False: the nominal plan)
+    noise : ExecutionNoise or None (None: the caller's default, e.g. the robot profile's)
+    noise_source : str, where ``noise`` comes from (for the document)
+    """
+
+    samples: int = DEFAULT_SAMPLES
+    seed: int = 0
+    robust: bool = True
+    noise: ExecutionNoise | None = None
+    noise_source: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "samples", check_samples(self.samples))
+        object.__setattr__(self, "seed", check_int("seed", self.seed, low=0))
+
+    def run(self, plan: PlanResult, *, lumen: Lumen | None = None,
+            default_noise: ExecutionNoise = TABLE_I_NOISE,
+            default_source: str = "Table I fit (plancore.execution.TABLE_I_NOISE)"
+            ) -> RobustOutcome:
+        """:func:`choose_robust` with these options (the defaults where ``noise`` is None)."""
+        noise = self.noise if self.noise is not None else default_noise
+        source = self.noise_source or ("given" if self.noise is not None else default_source)
+        return choose_robust(plan, noise=noise, lumen=lumen, samples=self.samples,
+                             seed=self.seed, robust=self.robust, noise_source=source)

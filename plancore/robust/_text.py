@@ -26,20 +26,20 @@ def _noise_text(doc: dict[str, Any]) -> str:
 def _contact_text(d: dict[str, Any]) -> str:
     lo, hi = d["contact_probability_ci95"]
     return (f"touches the wall in {_pct(d['contact_probability'])} of wires (95 % interval "
-            f"{_pct(lo)}-{_pct(hi)})")
+            f"{100 * lo:.1f}-{_pct(hi)})")
 
 
 def summary_lines(doc: dict[str, Any]) -> list[str]:
     """Lines of the CLI summary: the executed result, the choice, the closed loop."""
-    lines = [f"executed open loop, {doc['samples']} simulated wires (seed {doc['seed']}; "
-             f"noise: {_noise_text(doc)}):",
-             f"         RMS mean {doc['rms_mean_mm']:.3f} mm, p95 {doc['rms_p95_mm']:.3f} mm, "
-             f"tip error mean {doc['tip_error_mean_mm']:.3f} mm (planned RMS "
-             f"{doc['planned_rms_mm']:.4f} mm is the model's fit)"]
+    lines = [f"executed open loop ({doc['samples']} simulated wires, seed {doc['seed']}): RMS "
+             f"mean {doc['rms_mean_mm']:.3f} mm, p95 {doc['rms_p95_mm']:.3f} mm, tip error "
+             f"mean {doc['tip_error_mean_mm']:.3f} mm; the planned RMS "
+             f"{doc['planned_rms_mm']:.4f} mm is the model's fit"]
     if "contact_probability" in doc:
         lines.append(f"         min clearance along the wire p5 {doc['min_clearance_p5_mm']:.3f} "
                      f"mm, median {doc['min_clearance_median_mm']:.3f} mm; "
                      + _contact_text(doc))
+    lines.append(f"         noise: {_noise_text(doc)}")
     ch = doc["choice"]
     n_cand = len(ch["candidates"])
     if ch["mode"] == "nominal":

@@ -20,6 +20,8 @@ import numpy as np
 
 from plancore import Calibration, InvalidValueError, Wire
 from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv, resolve_segments
+from plancore.robust import DEFAULT_SAMPLES, ExecutedOptions
+from plancore.robust._executed import MAX_SAMPLES
 
 from .. import pipeline
 from ._common import add_navigation_arguments, load_robot_setup, seed_int
@@ -118,7 +120,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                          "shaft rolls in simulation (candidates: the RMS plan, the helix "
                          "family, the paper shapes; see 'plan-tip navigate')")
     pl.add_argument("--seed", type=seed_int, default=0,
-                    help="seed of the random starts, an integer >= 0 (default 0)")
+                    help="seed of the random starts and of the simulated wires, an integer "
+                         ">= 0 (default 0)")
+    pl.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, metavar="N",
+                    help="simulated wires of the executed result (open loop under the "
+                         f"profile's execution noise; default {DEFAULT_SAMPLES})")
+    pl.add_argument("--nominal", action="store_true",
+                    help="keep the planner's best fit; default: of the candidate plans the "
+                         "one the simulated wires execute best (robust planning)")
     pl.add_argument("--force", action="store_true",
                     help="compile (and send) a plan whose calibration or limits differ from "
                          "the profile's")
@@ -185,8 +194,14 @@ def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None
     wire = Wire(tip_length_mm=layout.tip_length_mm, diameter_mm=profile.wire_diameter_mm,
                 segment_length_mm=layout.tip_length_mm / n, n_segments=n,
                 name=str(profile.wire_setting("name")))
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise InvalidValueError(f"--samples {args.samples} is invalid; allowed: a whole "
+                                f"number of simulated wires from 1 to {MAX_SAMPLES} "
+                                f"(default {DEFAULT_SAMPLES})")
     options = {"segment_length_mm": layout.segment_length_mm, "exact": args.exact,
-               "rng": np.random.default_rng(args.seed), "effort": args.effort}
+               "rng": np.random.default_rng(args.seed), "effort": args.effort,
+               "executed": ExecutedOptions(samples=args.samples, seed=args.seed,
+                                           robust=not args.nominal)}
     if args.path is not None and not args.path.strip():
         raise InvalidValueError("--path is empty; give a path name such as ica_pcom or "
                                 "port0_port3 ('plan-tip ports --vessel MESH' lists the ports), "
