@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 
 from plancore import Calibration, HardwareLimits, Wire
+from plancore.execution import TABLE_I_NOISE, ExecutionNoise
 from plancore.metrics import resample_at_arc_length, shape_errors
+from plancore.robust import row_fields
 from plancore.standard_tips import (
     DENSE_SPACING_MM,
     FAMILIES,
@@ -43,6 +45,10 @@ class StudySettings:
     profile_sha256: str = ""
     use_lumen: bool = True
     lumen_margin_mm: float = 0.0
+    # the executed result of every planned tip (plancore.robust) and the robust choice
+    execution_noise: ExecutionNoise = TABLE_I_NOISE
+    executed_samples: int = 200
+    robust: bool = True
 
     def identity(self) -> dict[str, Any]:
         """The fields that make two runs the same study (checked on resume)."""
@@ -50,7 +56,9 @@ class StudySettings:
                 "max_pinches": self.limits.max_pinches,
                 "roll_step_rad": self.limits.roll_step_rad, "wire": self.wire.to_dict(),
                 "profile_sha256": self.profile_sha256, "use_lumen": self.use_lumen,
-                "lumen_margin_mm": self.lumen_margin_mm}
+                "lumen_margin_mm": self.lumen_margin_mm,
+                "execution_noise": self.execution_noise.to_dict(),
+                "executed_samples": self.executed_samples, "robust": self.robust}
 
 
 @dataclass(frozen=True)
@@ -179,6 +187,18 @@ def _lumen_options(target: Any, settings: StudySettings) -> dict[str, Any]:
                                       settings.lumen_margin_mm)}
 
 
+def _executed(plan: Any, target: Any, settings: StudySettings, lumen: Any, case: Case) -> Any:
+    """The planned tip's executed result (and the robust choice), against the wall."""
+    from anatomy import lumen_for_target  # noqa: PLC0415
+    from plancore.robust import choose_robust  # noqa: PLC0415
+
+    wall = lumen if lumen is not None else lumen_for_target(
+        target, settings.wire.diameter_mm, settings.lumen_margin_mm)
+    seed = int(case_rng(settings.seed, case.case_id).integers(0, 2**63 - 1))
+    return choose_robust(plan, noise=settings.execution_noise, lumen=wall,
+                         samples=settings.executed_samples, seed=seed, robust=settings.robust)
+
+
 def score_case(case: Case, settings: StudySettings, mesh_path: Path,
                centerlines: Path | None) -> dict[str, Any]:
     """Plan the case's tip, place every standard tip, and score them all the same way."""
@@ -196,6 +216,8 @@ def score_case(case: Case, settings: StudySettings, mesh_path: Path,
     plan = plan_tip(target.base_frame_points, calibration=settings.calibration,
                     limits=settings.limits, wire=wire, rng=case_rng(settings.seed, case.case_id),
                     provenance={"source": "cohort", "case": case.case_id}, **lumen)
+    executed = _executed(plan, target, settings, lumen.get("lumen"), case)
+    plan = executed.plan
     t2 = time.perf_counter()
     goal = target.base_frame_points
     planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
@@ -218,6 +240,7 @@ def score_case(case: Case, settings: StudySettings, mesh_path: Path,
         "planned_counts": " ".join(str(c) for c in plan.counts),
         "planned_rolls_deg": " ".join(f"{r:.3f}" for r in plan.rolls_deg),
         "planned_torque_deg": plan.global_roll_deg,
+        **row_fields(executed.document()),
     }
     best = placed[0]
     safe = [i for i, c in enumerate(c_std) if c >= 0.0]

@@ -25,10 +25,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
-from scipy.stats import norm
 
 from .._errors import check_finite_scalar, check_int
 from ..execution import TABLE_I_NOISE, ExecutionNoise
@@ -149,7 +149,7 @@ def pick(scores: list[CandidateScore], *, rms_tolerance: float = RMS_TOLERANCE,
     nominal = scores[0]
     ns = nominal.stats
     budget = (1.0 + rms_tolerance) * ns.rms_mean_mm
-    z_crit = float(norm.ppf(1.0 - alpha / max(len(scores) - 1, 1)))
+    z_crit = NormalDist().inv_cdf(1.0 - alpha / max(len(scores) - 1, 1))
     marked, better = [nominal], []
     for sc in scores[1:]:
         cs = sc.stats

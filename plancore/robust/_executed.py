@@ -3,8 +3,8 @@
 A plan's RMS is the model's fit to the target. The executed wire differs: each wire bends
 a little more or less per pinch, each pinch scatters, each roll and feed has its error
 (:class:`plancore.execution.ExecutionNoise`). Here N wires are executed at once with the
-vectorised chain of :mod:`plancore.paper_validation` (the same model as
-:func:`plancore.execution.execute`, checked against it there), from standard-normal draws
+vectorised chain of :func:`plancore.execution.execute_batch` (the same model as
+:func:`plancore.execution.execute`, checked against it), from standard-normal draws
 made once (:func:`standard_draws`), so that several plans of the same run can be compared
 on the same wires (common random numbers).
 
@@ -25,8 +25,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import InvalidValueError, check_int
-from ..execution import ExecutionNoise
-from ..paper_validation import StandardDraws, execute_batch
+from ..execution import ExecutionNoise, StandardDraws, execute_batch
 from ..planner import Alignment, Lumen
 from ..planner._constrained import joint_arc_lengths
 from ..planner._lumen import along_wire

@@ -93,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     profile, calibration, limits = load_robot_setup(args.profile)
     settings = cohort.StudySettings(args.seed, calibration, limits,
                                     Wire(tip_length_mm=args.tip_length), profile.name,
-                                    profile.sha256, not args.no_lumen, args.lumen_margin)
+                                    profile.sha256, not args.no_lumen, args.lumen_margin,
+                                    execution_noise=profile.execution_noise())
     paths = _paths(args.paths)
     if args.meshes is not None:
         cases = cohort.mesh_cases(args.meshes, paths, args.units)
