@@ -11,7 +11,7 @@ import pytest
 
 CORE = {
     "plancore": ("plancore", "plancore.planner", "plancore.calibration",
-                 "plancore.paper_validation", "plancore.execution"),
+                 "plancore.paper_validation", "plancore.execution", "plancore.robust"),
     "anatomy": ("anatomy",),
     "robot": ("robot",),
     "cohort": ("cohort",),
