@@ -155,14 +155,15 @@ def pick(scores: list[CandidateScore], *, rms_tolerance: float = RMS_TOLERANCE,
         cs = sc.stats
         ok = cs.rms_mean_mm <= budget
         improves = _paired_z(ns.rms_mm - cs.rms_mm) >= z_crit
-        if cs.has_lumen:
-            ok = ok and cs.contacts <= ns.contacts
-            if keep_margin:
-                ok = ok and sc.min_clearance_mm is not None and (
+        if ns.has_lumen:  # a runner-up without its wires' clearances is not eligible
+            ok = ok and cs.has_lumen and cs.contacts <= ns.contacts
+            if ok and keep_margin:
+                ok = sc.min_clearance_mm is not None and (
                     sc.min_clearance_mm >= float(cs.required_clearance_mm or 0.0)
                     - FEASIBILITY_TOLERANCE_MM)
-            improves = improves or (cs.shortfall_mm == 0.0 < ns.shortfall_mm) or (
-                _contact_z(ns, cs) >= z_crit)
+            if ok:
+                improves = improves or (cs.shortfall_mm == 0.0 < ns.shortfall_mm) or (
+                    _contact_z(ns, cs) >= z_crit)
         marked.append(replace(sc, eligible=bool(ok)))
         if ok and improves:
             better.append(marked[-1])
@@ -332,16 +333,22 @@ def choose_robust(plan: PlanResult, *, noise: ExecutionNoise, lumen: Lumen | Non
     if robust and plan.alternatives:
         plans += [alternative_plan(plan, alt) for alt in plan.alternatives]
         draws = standard_draws(n, m, samples, np.random.default_rng(select_ss))
+        keep = lumen is not None and nominal_clear is not None and nominal_clear >= (
+            lumen.margin_mm - FEASIBILITY_TOLERANCE_MM)
         scores = []
         for i, p in enumerate(plans):
             lum = nominal_lumen if i == 0 else lumen_of(p)
             clear = nominal_clear if i == 0 or lum is None else _model_clearance(lum, p)
-            scores.append(CandidateScore(
-                "nominal" if i == 0 else f"runner-up {i}", p.commands, p.rms_mm, clear,
-                simulate_executed(p.commands, theta, noise, draws, p.target_points_mm,
-                                  lumen_plan=lum)))
-        keep = nominal_clear is not None and nominal_clear >= (
-            lumen.margin_mm - FEASIBILITY_TOLERANCE_MM)
+            fit_only = simulate_executed(p.commands, theta, noise, draws, p.target_points_mm)
+            # a runner-up out of the guards by RMS or by its model shape is not worth the
+            # wall distances of its wires (the cost of a Monte Carlo run)
+            cut = i > 0 and (fit_only.rms_mean_mm > (1 + rms_tolerance) * scores[0].stats
+                             .rms_mean_mm or (keep and clear is not None and clear <
+                                              lumen.margin_mm - FEASIBILITY_TOLERANCE_MM))
+            stats = fit_only if lum is None or cut else simulate_executed(
+                p.commands, theta, noise, draws, p.target_points_mm, lumen_plan=lum)
+            scores.append(CandidateScore("nominal" if i == 0 else f"runner-up {i}",
+                                         p.commands, p.rms_mm, clear, stats))
         ranked = pick(scores, rms_tolerance=rms_tolerance, keep_margin=keep)
         times.update(choice_wall=time.perf_counter() - t, choice_cpu=time.process_time() - c)
     else:
