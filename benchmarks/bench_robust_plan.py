@@ -95,7 +95,8 @@ def _case(mesh: Path | None, path: str, profile, args) -> dict:
             "nominal_fit_rms_mm": out.nominal.rms_mm, "robust_fit_rms_mm": out.plan.rms_mm,
             "nominal": nominal, "robust": robust, "nominal_contact_by_source_alone": alone,
             "selection": sel,
-            "best_candidate_contact": min(s["contact_probability"] for s in sel),
+            "best_candidate_contact": min(s["contact_probability"] for s in sel
+                                          if "contact_probability" in s),
             "plan_json": {"robust": out.stats.to_dict(profile=False),
                           "nominal": out.nominal_stats.to_dict(profile=False)},
             "mc_time_s": dict(out.times_s)}

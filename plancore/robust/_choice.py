@@ -101,6 +101,9 @@ class CandidateScore:
             row.update({"min_clearance_mm": self.min_clearance_mm,
                         "min_clearance_p5_mm": self.stats.min_clearance_p5_mm,
                         "contact_probability": self.stats.contact_probability})
+        elif self.min_clearance_mm is not None:
+            row.update({"min_clearance_mm": self.min_clearance_mm,
+                        "wall": "not simulated: outside the RMS or margin guard"})
         return row
 
 
