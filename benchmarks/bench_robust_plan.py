@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     cases = [("phantom", None, p) for p in PHANTOM_PATHS]
     if not args.phantom_only and TREE.is_file():
         cases += [("cerebral_ica_tree", TREE, f"port0_port{j}") for j in range(1, 9)]
-    head = (f"{'mesh':<17} {'path':<15} {'cand':>4} {'chosen':>11} {'P nom':>6} {'P rob':>6} "
+    head = (f"{'mesh':<17} {'path':<18} {'cand':>4} {'chosen':>11} {'P nom':>6} {'P rob':>6} "
             f"{'best P':>6} {'RMS nom':>7} {'RMS rob':>7} {'ratio':>5} {'p5 nom':>6} "
             f"{'p5 rob':>6} {'MC s':>5} {'cpu s':>5}")
     print(f"executed on {args.eval_samples} fresh wires per path (P: wall contact, RMS: "
@@ -146,11 +146,11 @@ def main(argv: list[str] | None = None) -> int:
         row = {"mesh": label, "path": path, **_case(mesh, path, profile, args)}
         rows.append(row)
         if row["status"] != "ok":
-            print(f"{label:<17} {path:<15} refused: {row['reason'][:70]}", flush=True)
+            print(f"{label:<17} {path:<18} refused: {row['reason'][:70]}", flush=True)
             continue
         n, r = row["nominal"], row["robust"]
         t = row["mc_time_s"]
-        print(f"{label:<17} {path:<15} {row['candidates']:4d} {row['chosen']:>11} "
+        print(f"{label:<17} {path:<18} {row['candidates']:4d} {row['chosen']:>11} "
               f"{100 * n['contact_probability']:5.1f}% {100 * r['contact_probability']:5.1f}% "
               f"{100 * row['best_candidate_contact']:5.1f}% {n['rms_mean_mm']:7.3f} "
               f"{r['rms_mean_mm']:7.3f} {r['rms_mean_mm'] / n['rms_mean_mm']:5.2f} "

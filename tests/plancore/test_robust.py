@@ -218,6 +218,11 @@ def test_the_choice_on_a_constructed_case():
     assert {sc.label: sc.eligible for sc in ranked} == {
         "nominal": True, "runner-up 1": True, "runner-up 2": False, "runner-up 3": False,
         "runner-up 4": False}
+    # a runner-up whose wires were not simulated against the wall (cut by a guard) never
+    # wins, however low its RMS
+    unsimulated = CandidateScore("runner-up 1", _one_segment(1), 0.1, 0.2,
+                                 ExecutedStats(rms * 0.5, rms, rms))
+    assert pick([nominal, unsimulated])[0].label == "nominal"
     # the same runner-up without the nominal plan's excess contacts: noise, not better
     ranked = pick([nominal, _score("runner-up 1", rms * 1.05, clear_nom)])
     assert ranked[0].label == "nominal"
