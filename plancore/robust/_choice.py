@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import check_finite_scalar, check_int
+from .._errors import InvalidValueError, check_finite_scalar, check_int
 from ..execution import TABLE_I_NOISE, ExecutionNoise
 from ..kinematics import forward_points
 from ..metrics import ShapeErrors
@@ -318,7 +318,7 @@ def choose_robust(plan: PlanResult, *, noise: ExecutionNoise, lumen: Lumen | Non
     seed = check_int("seed", seed, low=0)
     rms_tolerance = check_finite_scalar("rms_tolerance", rms_tolerance, low=0)
     if not isinstance(noise, ExecutionNoise):
-        raise TypeError("noise: expected a plancore.execution.ExecutionNoise")
+        raise InvalidValueError("noise: expected a plancore.execution.ExecutionNoise")
     select_ss, report_ss = np.random.SeedSequence(seed).spawn(2)
     theta = plan.calibration.theta_per_pinch_rad
     n, m = plan.n, plan.limits.max_pinches

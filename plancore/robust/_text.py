@@ -54,6 +54,8 @@ def summary_lines(doc: dict[str, Any]) -> list[str]:
                      f"{_pct(nom['contact_probability'])}")
         lines.append(text + " (the nominal plan: plan.json executed.nominal_plan; "
                      "--nominal plans it)")
+    elif n_cand == 1:
+        lines.append("robust   the search held no other candidate plan: the nominal plan")
     else:
         lines.append(f"robust   the nominal plan is also the robust one ({n_cand} candidate "
                      "plans compared on the executed result)")

@@ -206,3 +206,18 @@ def test_mesh_folder_cases(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(TipplanError, match="no mesh with a landmark file"):
         mesh_cases(tmp_path / "empty", None)
+
+
+def test_rows_carry_the_planned_tips_executed_result(local_run):
+    df = pd.read_parquet(local_run / "results.parquet")
+    for _, row in df.iterrows():
+        assert row["executed_samples"] == 200
+        p, p5 = row["executed_contact_probability"], row["executed_min_clearance_p5_mm"]
+        assert 0.0 <= p <= 1.0
+        if p >= 0.06:  # more than 5 % of the wires touch: the 5th percentile is below 0
+            assert p5 < 0
+        if p <= 0.04:
+            assert p5 >= 0
+        # open loop under the Table I noise the wire ends far from the model's fit
+        assert row["executed_rms_mean_mm"] > 5 * row["planned_rms_mm"]
+        assert row["executed_rms_p95_mm"] >= row["executed_rms_mean_mm"]
