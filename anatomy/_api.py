@@ -17,11 +17,14 @@ from .centerlines import (
 from .centerlines._smooth import resample
 from .mesh import VesselMesh, load_vessel, mesh_stem
 from .paths import (
+    SIDE_RULE,
     Landmarks,
     NamedPath,
     end_points,
     landmarks_beside,
     load_landmarks,
+    path_side,
+    path_words,
     resolve_named_path,
 )
 from .target import (
@@ -76,6 +79,15 @@ class AnatomyTarget:
         inv[:3, 3] = -R.T @ self.transform[:3, 3]
         return inv
 
+    @property
+    def path_words(self) -> str:
+        """The path in words with its side (``"left ICA to left PComm; a name without -r
+        is the left side, with -r the right"``)."""
+        words = path_words(self.path.name)
+        if path_side(self.path.name) is None:
+            return words
+        return f"{words}; {SIDE_RULE}"
+
     def to_dict(self) -> dict:
         """The plan JSON's ``target`` field: points in both frames, transform, provenance."""
         rnd = lambda a: np.round(np.asarray(a, dtype=float), 5).tolist()  # noqa: E731
@@ -94,7 +106,8 @@ class AnatomyTarget:
                  f"{len(self.centerlines.branches)} branches, "
                  f"{len(self.centerlines.junction_ids())} junctions, "
                  f"{self.centerlines.n_rings()} ring(s)",
-                 f"path     {p.name}: {p.path.length:.1f} mm from {p.start!r} to {p.end!r}",
+                 f"path     {p.name} ({self.path_words}): {p.path.length:.1f} mm from "
+                 f"{p.start!r} to {p.end!r}",
                  f"window   {w.s_start:.1f}-{w.s_end:.1f} mm along the path ({w.rule})"]
         lines += [f"note     {n}" for n in self.vessel.report.notes]
         return lines

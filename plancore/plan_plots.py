@@ -13,16 +13,45 @@ import numpy as np
 from ._figures import new_figure, save_png
 
 _VIEWS = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
-# patient-axis views by their clinical names (RAS/LPS: x left-right, y front-back, z up)
-_VIEW_NAMES = ("axial (from above)", "coronal (from the front)", "sagittal (from the side)")
+# the wall's projection: one opaque tone, so that overlapping vessels (and a tube seen
+# end-on) do not stack into darker rings
+_WALL_COLOUR = (0.95, 0.86, 0.86)
+_EDGE_POSITIONS = {"left": (0.012, 0.5, "left", "center"), "right": (0.988, 0.5, "right", "center"),
+                   "bottom": (0.5, 0.012, "center", "bottom"), "top": (0.5, 0.988, "center", "top")}
 
 
-def _wall(ax, triangles: np.ndarray, i: int, j: int) -> None:
-    """The vessel wall as the shadow of its triangles projected onto the view."""
+def _wall(ax, triangles: np.ndarray, i: int, j: int, box: tuple | None) -> None:
+    """The vessel wall as the silhouette of its triangles projected onto the view.
+
+    Only triangles that reach into ``box`` (lo, hi) of the view are drawn: the rest
+    lies outside the axes' limits.
+    """
     from matplotlib.collections import PolyCollection
 
-    ax.add_collection(PolyCollection(triangles[:, :, [i, j]], facecolors=(0.80, 0.45, 0.45, 0.08),
-                                     edgecolors="none", zorder=0.5))
+    tri = triangles[:, :, [i, j]]
+    if box is not None:
+        lo, hi = box
+        inside = np.all(tri.max(axis=1) >= lo, axis=1) & np.all(tri.min(axis=1) <= hi, axis=1)
+        tri = tri[inside]
+    ax.add_collection(PolyCollection(tri, facecolors=_WALL_COLOUR, edgecolors="none",
+                                     antialiased=False, rasterized=True, zorder=0.5))
+
+
+def _edge_letters(ax, letters: tuple[str, str, str, str]) -> None:
+    """Orientation letters (left, right, bottom, top) inside the view's edges."""
+    for (where, letter) in zip(("left", "right", "bottom", "top"), letters, strict=True):
+        x, y, ha, va = _EDGE_POSITIONS[where]
+        ax.text(x, y, letter, transform=ax.transAxes, ha=ha, va=va, fontsize=11,
+                fontweight="bold", color="#1d2330", zorder=10, gid=f"orientation-{where}",
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                      "alpha": 0.8})
+
+
+def _legend_below(fig, ax, ncol: int, fontsize: float = 8.0) -> None:
+    """The legend of ``ax`` under the panels (never over the data; nothing to search)."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=fontsize,
+               frameon=False)
 
 
 def plot_vessel_placement(
@@ -35,12 +64,15 @@ def plot_vessel_placement(
     wall_triangles: np.ndarray | None = None,
     narrowest_point: np.ndarray | None = None,
     narrowest_label: str = "narrowest point",
-    axis_labels: tuple[str, str, str] = ("x (R)", "y (A)", "z (S)"),
-    view_names: tuple[str, str, str] | None = _VIEW_NAMES,
+    coordinate_system: str = "RAS",
     focus_margin_mm: float | None = 10.0,
     title: str = "",
 ) -> Path:
     """Vessel wall, path, target window and the planned tip placed on it, in three views.
+
+    The views are axial, coronal and sagittal in the radiological convention
+    (:func:`plancore.orientation.radiological_views`): the same picture for a RAS and an
+    LPS mesh of the same anatomy, with the orientation letters at every edge.
 
     Parameters
     ----------
@@ -50,15 +82,22 @@ def plot_vessel_placement(
     network_lines : list of (q, 3) float, mm, optional other centerlines for context
     wall_triangles : (f, 3, 3) float, mm, optional vessel surface (drawn as its projection)
     narrowest_point : (3,) float, mm, optional point of least wall clearance on the wire
-    view_names : titles of the x-y, x-z and y-z views (None: no titles)
+    coordinate_system : "RAS" or "LPS", the axes of every array
     focus_margin_mm : show the window and tip with this margin (None: everything)
     """
-    fig = new_figure((15, 5.6))
+    from .orientation import WORDS, radiological_views
+
+    fig = new_figure((15, 6.2))
     axes = fig.subplots(1, 3)
     focus = np.vstack([window_points, tip_points])
-    for v, (ax, (_, _, i, j)) in enumerate(zip(axes, _VIEWS, strict=True)):
+    for ax, view in zip(axes, radiological_views(coordinate_system), strict=True):
+        i, j = view.horizontal, view.vertical
+        box = None
+        if focus_margin_mm is not None:
+            box = (focus[:, [i, j]].min(axis=0) - focus_margin_mm,
+                   focus[:, [i, j]].max(axis=0) + focus_margin_mm)
         if wall_triangles is not None:
-            _wall(ax, wall_triangles, i, j)
+            _wall(ax, wall_triangles, i, j, box)
         for line in network_lines or []:
             ax.plot(line[:, i], line[:, j], color="0.7", lw=1, zorder=1)
         ax.plot(path_points[:, i], path_points[:, j], color="tab:blue", lw=1.5,
@@ -73,19 +112,22 @@ def plot_vessel_placement(
         if narrowest_point is not None:
             ax.plot(*np.asarray(narrowest_point)[[i, j]], "D", color="crimson", mec="black",
                     ms=7, label=narrowest_label, zorder=6)
-        if focus_margin_mm is not None:
-            lo = focus[:, [i, j]].min(axis=0) - focus_margin_mm
-            hi = focus[:, [i, j]].max(axis=0) + focus_margin_mm
-            ax.set_xlim(lo[0], hi[0])
-            ax.set_ylim(lo[1], hi[1])
-        ax.set_xlabel(f"{axis_labels[i]} [mm]")
-        ax.set_ylabel(f"{axis_labels[j]} [mm]")
+        if box is not None:
+            ax.set_xlim(box[0][0], box[1][0])
+            ax.set_ylim(box[0][1], box[1][1])
+        if view.flip_horizontal:
+            ax.invert_xaxis()
+        if view.flip_vertical:
+            ax.invert_yaxis()
+        names = "xyz"
+        ax.set_xlabel(f"{names[i]} [mm] ({WORDS[view.left]} to {WORDS[view.right]})")
+        ax.set_ylabel(f"{names[j]} [mm] ({WORDS[view.bottom]} to {WORDS[view.top]})")
         # fixed (focused) limits: let the axes box take the aspect, not the data limits
         ax.set_aspect("equal", adjustable="box" if focus_margin_mm is not None else "datalim")
         ax.grid(alpha=0.3)
-        if view_names is not None:
-            ax.set_title(view_names[v], fontsize=10)
-    axes[0].legend(loc="best", fontsize=7.5)
+        ax.set_title(view.name, fontsize=10)
+        _edge_letters(ax, (view.left, view.right, view.bottom, view.top))
+    _legend_below(fig, axes[0], ncol=6)
     fig.suptitle(title or "Vessel path, target window and planned tip (patient coordinates)")
     return save_png(fig, out_png)
 
@@ -99,18 +141,25 @@ def plot_target_vs_plan(
     title: str = "",
     frame_note: str = ("tip frame: origin at the tip's base where the straight shaft ends, "
                        "shaft along +z; the tip bends towards -y at roll 0"),
+    frame_to_patient: np.ndarray | None = None,
+    coordinate_system: str | None = None,
 ) -> Path:
     """Target and planned tip, three views, joints coloured by error.
 
     The base is a black square, the distal end a ringed dot; ``frame_note`` explains the
-    frame under the title (in words a clinician reads).
+    frame under the title (in words a clinician reads). With ``frame_to_patient`` (an
+    anatomy target) every view carries the anatomical letters of its edges.
 
     Parameters
     ----------
     target_points, predicted_points : (n+1, 3) float, mm, one common frame, base first
     per_point_errors : (n,) float, mm, joints base to tip (base left out)
+    frame_to_patient : (3, 3) float, optional, columns: the frame's axes in patient axes
+    coordinate_system : "RAS" or "LPS", the patient axes of ``frame_to_patient``
     """
-    fig = new_figure((15, 5.6))
+    from .orientation import frame_edges
+
+    fig = new_figure((15, 6.0))
     axes = fig.subplots(1, 3)
     err = np.asarray(per_point_errors, dtype=float)
     vmax = max(float(err.max()), 1e-6)
@@ -134,12 +183,42 @@ def plot_target_vs_plan(
         ax.set_ylabel(f"{b} [mm]")
         ax.set_title(names[v], fontsize=10)
         ax.set_aspect("equal", adjustable="datalim")
+        ax.margins(0.12)
         ax.grid(alpha=0.3)
+        if frame_to_patient is not None and coordinate_system is not None:
+            _edge_letters(ax, frame_edges(frame_to_patient, coordinate_system, i, j))
     fig.colorbar(sc, ax=axes, shrink=0.8, label="per-point error [mm]")
-    axes[0].legend(loc="best", fontsize=8)
+    _legend_below(fig, axes[0], ncol=4)
     fig.suptitle((title or "Target vs planned tip (red: per-point error)")
                  + (f"\n{frame_note}" if frame_note else ""), fontsize=11)
     return save_png(fig, out_png)
+
+
+# a joint label's room along the axis, as a fraction of its width: closer labels are
+# put on the next row up
+_LABEL_ROOM = 0.035
+_LABEL_ROW_PT = 9
+
+
+def label_rows(x: np.ndarray, span: float, room: float = _LABEL_ROOM) -> np.ndarray:
+    """Row (0, 1, ...) of each label at ``x`` so that labels on one row keep ``room``.
+
+    Greedy, left to right: the lowest row whose last label is at least ``room * span``
+    away. (q,) float -> (q,) int.
+    """
+    order = np.argsort(np.asarray(x, dtype=float), kind="stable")
+    last: list[float] = []
+    rows = np.zeros(len(order), dtype=int)
+    for k in order:
+        xk = float(x[k])
+        for r, xl in enumerate(last):
+            if xk - xl >= room * span:
+                rows[k], last[r] = r, xk
+                break
+        else:
+            rows[k] = len(last)
+            last.append(xk)
+    return rows
 
 
 def plot_error_along_wire(
@@ -151,6 +230,9 @@ def plot_error_along_wire(
     title: str = "",
 ) -> Path:
     """Per-point error along the wire in mm and in % of the shapeable length.
+
+    With free feeds the joints are unevenly spaced: every bar is as wide as its closer
+    neighbour allows, and labels that would touch go on rows above.
 
     Parameters
     ----------
@@ -164,18 +246,27 @@ def plot_error_along_wire(
     ax = fig.subplots()
     n = err.size
     labels = [str(k) for k in range(n, 0, -1)]  # joint p_n ... p_1
-    ax.bar(s, err, width=0.6 * (s[1] - s[0] if n > 1 else 1.0), color="tab:blue")
+    # one width for every bar, narrower than the closest two joints (free feeds)
+    gaps = np.diff(np.concatenate([[0.0], s]))
+    width = float(min(0.6 * shapeable_length_mm / max(n, 1), 0.7 * gaps.min())) if n else 0.6
+    ax.bar(s, err, width=width, color="tab:blue")
     ax.set_xlabel("arc length from the base [mm]   (joint k above each bar)")
     ax.set_ylabel("per-point error [mm]")
-    for x, e, lab in zip(s, err, labels, strict=True):
-        ax.annotate(lab, (x, e), textcoords="offset points", xytext=(0, 3), ha="center",
-                    fontsize=7)
+    span = max(float(shapeable_length_mm), float(s.max()) if n else 1.0)
+    ax.set_xlim(0.0, span + width)
+    rows = label_rows(s, span)
+    for x, e, lab, r in zip(s, err, labels, rows, strict=True):
+        ax.annotate(lab, (x, e), textcoords="offset points",
+                    xytext=(0, 3 + _LABEL_ROW_PT * int(r)), ha="center", fontsize=7,
+                    gid="joint-label")
+    ax.set_ylim(0.0, max(float(err.max()) if n else 0.0, 1e-6) * (1.15 + 0.08 * int(rows.max()
+                                                                                  if n else 0)))
     sec = ax.secondary_yaxis("right", functions=(lambda e: 100 * e / shapeable_length_mm,
                                                   lambda p: p * shapeable_length_mm / 100))
     sec.set_ylabel("% of shapeable length")
     rms = float(np.sqrt(np.mean(err**2)))
     ax.axhline(rms, color="tab:red", ls="--", lw=1, label=f"RMS {rms:.3f} mm")
-    ax.legend(loc="upper left", fontsize=8)
+    _legend_below(fig, ax, ncol=1)
     ax.grid(alpha=0.3, axis="y")
     ax.set_title(title or "Segment-wise error along the wire")
     return save_png(fig, out_png)

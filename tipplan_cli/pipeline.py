@@ -23,6 +23,7 @@ from plancore.fileio import write_atomic
 from plancore.planner import PlanResult, choose_segments, plan_tip
 
 from .outfolder import OutputFolder
+from .stagetimes import StageTimes
 
 # the navigation study's files (plan-tip --navigate); the same names as
 # navigation.report.NAVIGATION_FILES, kept here so that planning does not import navigation
@@ -57,6 +58,9 @@ class PipelineResult:
     program : robot.Program, the compiled sequence
     warnings : list of str, what a forced compile overrode
     files : dict name -> Path, filled by :func:`write_outputs`
+    narrowest : dict or None, where the fit check found the least clearance along the
+        wire: ``s_mm`` (arc length from the tip's base) and ``segment`` (1 = distal)
+    stage_times : StageTimes, wall and CPU seconds of every stage that ran
     """
 
     plan: PlanResult
@@ -69,6 +73,8 @@ class PipelineResult:
     warnings: list[str] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
     navigation: Any = None  # a navigation.NavigationStudy (plan-tip --navigate)
+    narrowest: dict[str, Any] | None = None
+    stage_times: StageTimes = field(default_factory=StageTimes)
 
 
 def _compile(document: dict[str, Any], profile: Any, what_if: bool
@@ -94,7 +100,8 @@ def _compile(document: dict[str, Any], profile: Any, what_if: bool
 
 
 def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
-            force: bool, more: dict[str, Any] | None = None) -> PipelineResult:
+            force: bool, more: dict[str, Any] | None = None,
+            times: StageTimes | None = None) -> PipelineResult:
     extras: dict[str, Any] = {"profile": {"name": profile.name, "sha256": profile.sha256},
                               **(more or {})}
     planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
@@ -105,12 +112,15 @@ def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
                              "planned_tip_patient_mm": np.round(patient, 6).tolist()}
     plan = plan.with_extras(**extras)
     doc = plan.to_document()
+    times = StageTimes() if times is None else times
     # a plan that leaves the vessel is written and compiled, but marked: send refuses it
-    program, warnings = _compile(doc, profile, force)
+    with times.stage("compile"):
+        program, warnings = _compile(doc, profile, force)
     if not plan.feasible:
         warnings.insert(0, infeasible_message(plan, target))
     warnings += _diagnose(plan)
-    return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)
+    return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings,
+                          stage_times=times)
 
 
 def with_navigation(result: PipelineResult, profile: Any, force: bool,
@@ -185,8 +195,10 @@ def plan_from_points(points_mm: np.ndarray, *, profile: Any, calibration: Calibr
     ``segment_length_mm``, ``align``, ``joints``, ``exact``, ``rng``, ``provenance``).
     ``force`` compiles a plan whose calibration or limits differ from the profile's.
     """
-    plan = plan_tip(points_mm, calibration=calibration, limits=limits, **plan_options)
-    return _finish(plan, profile, None, None, force)
+    times = StageTimes()
+    with times.stage("plan"):
+        plan = plan_tip(points_mm, calibration=calibration, limits=limits, **plan_options)
+    return _finish(plan, profile, None, None, force, times=times)
 
 
 def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
@@ -217,14 +229,17 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     """
     import anatomy
 
-    target = anatomy.target_from_vessel(mesh_path, path=path,
-                                        tip_length_mm=wire.tip_length_mm, progress=progress,
-                                        **(anatomy_options or {}))
+    times = StageTimes()
+    with times.stage("anatomy"):
+        target = anatomy.target_from_vessel(mesh_path, path=path,
+                                            tip_length_mm=wire.tip_length_mm,
+                                            progress=progress, **(anatomy_options or {}))
     provenance = {"source": "anatomy", "path": path,
                   "mesh": str(mesh_path) if mesh_path else "bundled phantom",
                   **plan_options.pop("provenance", {})}
     margin = profile.clearance_margin_mm if margin_mm is None else float(margin_mm)
-    lum = anatomy.lumen_for_target(target, wire.diameter_mm, margin) if lumen else None
+    with times.stage("lumen"):
+        lum = anatomy.lumen_for_target(target, wire.diameter_mm, margin) if lumen else None
     rng = plan_options.pop("rng", None)
     seed = rng.bit_generator.state if rng is not None else None
 
@@ -248,17 +263,20 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                         lumen=lum if with_lumen else None, free_feeds=free_feeds, **opts)
 
     segments_rows = None
-    if auto_segments:
-        plan, segments_rows = choose_segments(lambda n: run(n, True), tuple(auto_segments))
-    else:
-        plan = run(None, True)
+    with times.stage("plan"):
+        if auto_segments:
+            plan, segments_rows = choose_segments(lambda n: run(n, True),
+                                                  tuple(auto_segments))
+        else:
+            plan = run(None, True)
     extras: dict[str, Any] = {}
     if segments_rows is not None:
         extras["segment_choice"] = {"candidates": segments_rows,
                                     "rule": "smallest n with RMS <= best (1 + 5 %) + 0.01 mm, "
                                             "plans inside the vessel first"}
     if lum is not None and compare_unconstrained:
-        free = run(plan.n if auto_segments else None, False)
+        with times.stage("plan without lumen"):
+            free = run(plan.n if auto_segments else None, False)
         free_clear = lum.wall_clearance(free.alignment.to_input_frame(
             plan_points_along_wire(free)))
         extras["unconstrained"] = {
@@ -267,14 +285,28 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
             "counts": list(free.counts), "feeds_mm": list(free.feeds_mm),
             "plan_time_s": free.wall_time_s,
             "note": "the same planner without the lumen constraint, for comparison"}
-    planned = plan.alignment.to_input_frame(plan_points_along_wire(plan))
-    fit = anatomy.fit_check(target, planned, wire.diameter_mm)
+    along = plan_points_along_wire(plan)
+    with times.stage("fit check"):
+        fit = anatomy.fit_check(target, plan.alignment.to_input_frame(along), wire.diameter_mm)
     if plan.lumen is not None:  # the narrowest point where a clinician looks: patient axes
         narrow = plan.alignment.to_input_frame(
             np.asarray([plan.lumen["narrowest"]["point_plan_mm"]], dtype=float))
         extras["narrowest_point_patient_mm"] = np.round(_patient(target, narrow)[0],
                                                         6).tolist()
-    return _finish(plan, profile, target, fit, force, extras)
+    result = _finish(plan, profile, target, fit, force, extras, times)
+    result.narrowest = narrowest_along_wire(plan, along, fit.worst_point)
+    return result
+
+
+def narrowest_along_wire(plan: PlanResult, along: np.ndarray, index: int) -> dict[str, Any]:
+    """Arc length (mm from the tip's base) and segment (1 = distal) of sample ``index`` of
+    the wire sampled by :func:`plan_points_along_wire` (``along``, (m, 3))."""
+    from plancore import arc_length
+
+    s = float(arc_length(np.asarray(along, dtype=float))[int(index)])
+    joints = np.concatenate([[0.0], np.cumsum(np.asarray(plan.feeds_mm)[::-1])])
+    j = int(np.clip(np.searchsorted(joints, s, side="left") - 1, 0, plan.n - 1))
+    return {"s_mm": s, "segment": plan.n - j}
 
 
 def plan_points_along_wire(plan: PlanResult, spacing_mm: float = 0.05) -> np.ndarray:
@@ -354,28 +386,39 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
     import robot
     from plancore import dumps_plan
 
+    times = result.stage_times
     files: dict[str, Path] = {}
-    files["plan"] = write_atomic(out / "plan.json", dumps_plan(result.document))
-    if result.program is not None:
-        files["sequence"] = write_atomic(out / SEQUENCE_FILES[fmt],
-                                         robot.export_program(result.program, fmt))
-    plan = result.plan
-    files["target"] = write_atomic(out / "target.csv", _points_csv(
-        plan.alignment.to_input_frame(plan.target_points_mm)))
-    if result.target is not None:
-        import anatomy
+    with times.stage("files"):
+        files["plan"] = write_atomic(out / "plan.json", dumps_plan(result.document))
+        if result.program is not None:
+            files["sequence"] = write_atomic(out / SEQUENCE_FILES[fmt],
+                                             robot.export_program(result.program, fmt))
+        plan = result.plan
+        files["target"] = write_atomic(out / "target.csv", _points_csv(
+            plan.alignment.to_input_frame(plan.target_points_mm)))
+        if result.target is not None:
+            import anatomy
 
-        files["centerlines"] = anatomy.write_centerlines_csv(
-            out / "centerlines.csv", result.target.centerlines)
-        if anatomy.vtk_available():
-            files["centerlines_vtp"] = anatomy.write_centerlines_vtp(
-                out / "centerlines.vtp", result.target.centerlines)
+            files["centerlines"] = anatomy.write_centerlines_csv(
+                out / "centerlines.csv", result.target.centerlines)
+            if anatomy.vtk_available():
+                files["centerlines_vtp"] = anatomy.write_centerlines_vtp(
+                    out / "centerlines.vtp", result.target.centerlines)
     if figures:
-        files.update(_figures(result, out))
+        scene = None
+        if result.target is not None:
+            from anatomy.report import scene_from_target
+
+            with times.stage("report scene"):
+                scene = scene_from_target(result.target, result.planned_patient,
+                                          plan.wire.diameter_mm)
+        files.update(_figures(result, out, scene))
         from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
 
-        views = write_plan_views(out, result.plan, target=result.target,
-                                 planned_patient_mm=result.planned_patient, fit=result.fit)
+        with times.stage("report.html + slicer/"):
+            views = write_plan_views(out, result.plan, target=result.target,
+                                     planned_patient_mm=result.planned_patient,
+                                     fit=result.fit, scene=scene)
         out.adopt(views.values())  # written from the folder's path: list them too
         files.update(views)
     if result.navigation is not None:
@@ -398,7 +441,21 @@ def write_navigation(out: Any, study: Any) -> dict[str, Path]:
     return {keys[name]: write_atomic(out / name, data) for name, data in content.items()}
 
 
-def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:
+def frame_note(target: Any) -> str:
+    """The tip frame in anatomical words, for the target-vs-plan figure."""
+    from plancore.orientation import direction_words
+
+    if target is None:
+        return "the target file's frame: first point = base, shaft along +z"
+    r = np.asarray(target.transform, dtype=float)[:3, :3]
+    system = str(target.vessel.coordinate_system)
+    return (f"tip frame: origin at the tip's base where the straight shaft ends; +z along the "
+            f"shaft towards the tip points {direction_words(r[:, 2], system)}, +x "
+            f"{direction_words(r[:, 0], system)}, +y {direction_words(r[:, 1], system)} "
+            "(the letters at the edges say where each view looks)")
+
+
+def _figures(result: PipelineResult, out: Path, scene: Any) -> dict[str, Path]:
     from plancore import arc_length
     from plancore.plan_plots import (
         plot_error_along_wire,
@@ -406,39 +463,81 @@ def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:
         plot_vessel_placement,
     )
 
-    plan = result.plan
+    plan, times = result.plan, result.stage_times
     figs: dict[str, Path] = {}
+    rotation = system = None
     if result.target is not None:
         t = result.target
+        system = str(t.vessel.coordinate_system)
+        rotation = np.asarray(t.transform, dtype=float)[:3, :3]
         others = [b.points for b in t.centerlines.branches] if hasattr(
             t.centerlines, "branches") else None
-        from anatomy.report import decimated, scene_from_target
+        from anatomy.paths import path_words
+        from anatomy.report import decimated
 
-        scene = scene_from_target(t, result.planned_patient, plan.wire.diameter_mm)
-        wv, wf = decimated(t.vessel.vertices, t.vessel.faces, 20_000)
-        figs["figure_vessel"] = plot_vessel_placement(
-            t.path.path.points, t.patient_points, result.planned_patient,
-            out / "report_vessel_path.png", network_lines=others, wall_triangles=wv[wf],
-            narrowest_point=scene.narrowest_point,
-            narrowest_label=f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
-            axis_labels=(("x (L)", "y (P)", "z (S)") if str(t.vessel.coordinate_system)
-                         .upper().startswith("LPS") else ("x (R)", "y (A)", "z (S)")),
-            title=f"{t.path.name}: vessel path, target window and planned tip "
-                  f"(patient axes, {t.vessel.coordinate_system})")
+        with times.stage("figure: vessel"):
+            wv, wf = decimated(t.vessel.vertices, t.vessel.faces, 20_000)
+            figs["figure_vessel"] = plot_vessel_placement(
+                t.path.path.points, t.patient_points, result.planned_patient,
+                out / "report_vessel_path.png", network_lines=others, wall_triangles=wv[wf],
+                narrowest_point=scene.narrowest_point,
+                narrowest_label=f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
+                coordinate_system=system,
+                title=f"{t.path.name} ({path_words(t.path.name)}): vessel path, target window "
+                      f"and planned tip (patient axes {system})")
     to_target = plan.alignment.to_input_frame
-    frame = ("tip frame: origin where the tip leaves the straight shaft, shaft along +z, "
-             "the vessel's bend towards -y" if result.target is not None else
-             "the target file's frame: first point = base, shaft along +z")
-    figs["figure_target"] = plot_target_vs_plan(
-        to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
-        plan.errors.per_point, out / "report_target_vs_plan.png",
-        title=f"Target vs planned tip: RMS {plan.errors.rms:.3f} mm, "
-              f"max {plan.errors.max:.3f} mm", frame_note=frame)
+    with times.stage("figure: target vs plan"):
+        figs["figure_target"] = plot_target_vs_plan(
+            to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
+            plan.errors.per_point, out / "report_target_vs_plan.png",
+            title=f"Target vs planned tip: RMS {plan.errors.rms:.3f} mm, "
+                  f"max {plan.errors.max:.3f} mm", frame_note=frame_note(result.target),
+            frame_to_patient=rotation, coordinate_system=system)
     s = arc_length(plan.predicted_points_mm)[1:]
-    figs["figure_errors"] = plot_error_along_wire(
-        plan.errors.per_point, s, plan.wire.tip_length_mm, out / "report_segment_errors.png",
-        title=f"Per-point error along the wire (shapeable length {plan.wire.tip_length_mm:g} mm)")
+    with times.stage("figure: errors"):
+        figs["figure_errors"] = plot_error_along_wire(
+            plan.errors.per_point, s, plan.wire.tip_length_mm,
+            out / "report_segment_errors.png",
+            title=f"Per-point error along the wire (shapeable length "
+                  f"{plan.wire.tip_length_mm:g} mm)")
     return figs
+
+
+def shaft_turn_text(global_roll_deg: float) -> str:
+    """Which way to turn the shaft, in words (see :func:`plancore.orientation`)."""
+    from plancore.orientation import shaft_turn_text as text
+
+    return text(global_roll_deg)
+
+
+def narrowest_text(result: PipelineResult) -> str:
+    """`` at 16.06 mm along the tip (segment 1)``: where the fit check's least clearance
+    lies, in mm of arc length from the tip's base."""
+    where = result.narrowest
+    if where is None:
+        return ""
+    return f" at {where['s_mm']:.2f} mm along the tip (segment {where['segment']})"
+
+
+def segment_choice_lines(choice: dict[str, Any] | None) -> list[str]:
+    """With ``--segments auto``: the counts tried, their RMS, and why one was chosen."""
+    if not choice:
+        return []
+    from plancore.planner import AUTO_ATOL_MM, AUTO_RTOL
+
+    rows = choice["candidates"]
+    inside = [r for r in rows if r["feasible"]]
+    pool = inside or rows
+    best = min(r["rms_mm"] for r in pool)
+    limit = best * (1 + AUTO_RTOL) + AUTO_ATOL_MM
+    chosen = next(r for r in rows if r["chosen"])
+    tried = ", ".join(f"{r['n']} (RMS {r['rms_mm']:.3f} mm"
+                      + ("" if r["feasible"] else ", leaves the vessel") + ")" for r in rows)
+    among = "of the plans inside the vessel" if inside else "(no plan stays inside)"
+    return [f"segments auto: tried n = {tried}",
+            f"segments chose n = {chosen['n']}: the smallest n whose RMS is within "
+            f"{100 * AUTO_RTOL:g} % + {AUTO_ATOL_MM:g} mm of the best {among} "
+            f"({best:.3f} mm, so at most {limit:.3f} mm)"]
 
 
 def summary_text(result: PipelineResult) -> str:
@@ -457,6 +556,7 @@ def summary_text(result: PipelineResult) -> str:
     lines.append(f"plan     n = {plan.n} segments of {seg_text}, theta* = "
                  f"{plan.calibration.theta_per_pinch_deg:.3f} deg/pinch, "
                  f"M = {plan.limits.max_pinches}{profile}")
+    lines += segment_choice_lines(plan.extras.get("segment_choice"))
     lines += ["", "  seg  roll [deg]  pinches  feed [mm]  error [mm]  roll quant. [deg]"]
     per_seg = e.per_point[::-1]  # errors run base to tip; joint p_k ends segment k
     for k in range(plan.n):
@@ -470,8 +570,8 @@ def summary_text(result: PipelineResult) -> str:
               f"mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
               f"min {e.min:.4f} mm; relaxed optimum RMS {plan.relaxed_rms_mm:.4f} mm "
               "(lower bound)",
-              f"shaft    global roll {plan.global_roll_deg:+.3f} deg: turn the shaft by this "
-              "after loading (operator's torque; not sent to the robot)"]
+              f"shaft    after loading, {shaft_turn_text(plan.global_roll_deg)}; the "
+              "operator's torque, not sent to the robot"]
     if plan.alignment.mode == "rigid":
         lines.append(f"rigid alignment: base offset {plan.alignment.base_offset_mm:.4f} mm "
                      "(transform in plan.json: alignment)")
@@ -479,9 +579,7 @@ def summary_text(result: PipelineResult) -> str:
         f = result.fit
         verdict = "PENETRATES THE WALL" if f.penetrates else "inside the lumen"
         lum = plan.lumen or {}
-        where = (f" at {lum['narrowest']['s_mm']:.2f} mm along the tip (segment "
-                 f"{lum['narrowest']['segment']})" if "narrowest" in lum
-                 else f" at sample {f.worst_point}")
+        where = narrowest_text(result)
         lines.append(f"fit      min clearance to the wall along the whole wire "
                      f"{f.min_clearance_mm:.3f} mm{where} ({verdict}; required "
                      f"{lum.get('required_clearance_mm', 0.0):.3f} mm beyond the wire radius)")
@@ -512,6 +610,8 @@ def summary_text(result: PipelineResult) -> str:
                  + f", {1000 * s.wall_time_s:.1f} ms")
     for w in result.warnings:
         lines.append(f"warning  {w}")
+    if result.stage_times:
+        lines.append(f"time     {result.stage_times.line()}")
     if result.files:
         lines.append("wrote    " + ", ".join(str(p) for p in result.files.values()))
     return "\n".join(lines)

@@ -1,7 +1,7 @@
 """Landmarks and named paths (``a_b``) along the centerline network."""
 
 from ._landmarks import BESIDE_SUFFIXES, NAME_RE, Landmarks, landmarks_beside, load_landmarks
-from ._names import parse_path_name, port_number
+from ._names import SIDE_RULE, end_words, parse_path_name, path_side, path_words, port_number
 from ._resolve import (
     SNAP_MM,
     SNAP_RADII,
@@ -16,14 +16,18 @@ __all__ = [
     "BESIDE_SUFFIXES",
     "NAME_RE",
     "SNAP_MM",
+    "SIDE_RULE",
     "SNAP_RADII",
     "Landmarks",
     "NamedPath",
     "end_points",
+    "end_words",
     "landmarks_beside",
     "landmarks_help",
     "load_landmarks",
     "parse_path_name",
+    "path_side",
+    "path_words",
     "port_number",
     "ports_table",
     "resolve_named_path",

@@ -33,3 +33,57 @@ def port_number(name: str) -> int | None:
     """``"port3"`` -> 3, anything else -> None."""
     m = PORT_RE.match(name)
     return int(m.group(1)) if m else None
+
+
+# the phantom's landmark names (and 3D Slicer markups that follow them) in words; a name
+# ending in "-r" is on the patient's right, the same name without it on the left
+_VESSELS = {"ica": "ICA", "pcom": "PComm", "mca": "MCA", "aca": "ACA", "pca": "PCA",
+            "ophthalmic": "ophthalmic artery", "acha": "AChA", "basilar": "basilar artery",
+            "acom": "AComm"}
+_MIDLINE = frozenset({"basilar", "acom"})
+RIGHT_SUFFIX = "-r"
+SIDE_RULE = "a name without -r is the left side, with -r the right"
+
+
+def end_side(end: str) -> str | None:
+    """``"ica-r"`` -> ``"right"``, ``"ica"`` -> ``"left"``, ``"basilar"`` -> ``"midline"``;
+    None for a name that is not a known vessel (a port, a user's landmark)."""
+    key = end.lower()
+    right = key.endswith(RIGHT_SUFFIX)
+    base = key[: -len(RIGHT_SUFFIX)] if right else key
+    if base not in _VESSELS:
+        return None
+    if base in _MIDLINE:
+        return "midline"
+    return "right" if right else "left"
+
+
+def end_words(end: str) -> str | None:
+    """``"pcom-r"`` -> ``"right PComm"``, ``"basilar"`` -> ``"basilar artery"``; None for
+    an unknown name."""
+    side = end_side(end)
+    if side is None:
+        return None
+    key = end.lower()
+    base = key[: -len(RIGHT_SUFFIX)] if key.endswith(RIGHT_SUFFIX) else key
+    return _VESSELS[base] if side == "midline" else f"{side} {_VESSELS[base]}"
+
+
+def path_words(name: str) -> str:
+    """A path name in words with its side: ``"left ICA to left PComm"``.
+
+    Unknown end names (ports, a user's landmarks) are kept as they are, with a note that
+    the name does not say the side.
+    """
+    a, b = parse_path_name(name)
+    wa, wb = end_words(a), end_words(b)
+    if wa is None or wb is None:
+        return (f"{wa or a} to {wb or b}; the name does not say the side: read it from the "
+                "R/L letters of the views")
+    return f"{wa} to {wb}"
+
+
+def path_side(name: str) -> str | None:
+    """The side a path ends on ("left", "right", "midline"), or None if the name does
+    not say it."""
+    return end_side(parse_path_name(name)[1])

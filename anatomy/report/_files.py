@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ..paths import path_words
 from ._geometry import tube_surface
 from ._html import write_report_html
 from ._scene import PlanScene, scene_from_points, scene_from_target
@@ -19,9 +20,24 @@ FILE_NAMES = ("report.html", f"{SLICER_FOLDER}/target_window.mrk.json",
               f"{SLICER_FOLDER}/narrowest_point.mrk.json", f"{SLICER_FOLDER}/planned_wire.stl")
 
 
-def _summary(plan: Any, scene: PlanScene, fit: Any) -> list[tuple[str, str]]:
+def feeds_text(feeds_mm: Any) -> str:
+    """The segments' feeds for people: ``"10 x 2.000 mm"`` when equal, else every feed
+    (distal first) and their sum."""
+    f = np.asarray(feeds_mm, dtype=float)
+    if np.ptp(f) < 5e-4:
+        return f"{f.size} x {f[0]:.3f} mm = {f.sum():.3f} mm"
+    return (f"{f.size} segments, distal first: " + " ".join(f"{x:.3f}" for x in f)
+            + f" mm (sum {f.sum():.3f} mm)")
+
+
+def _summary(plan: Any, scene: PlanScene, fit: Any, target: Any) -> list[tuple[str, str]]:
+    from plancore.orientation import shaft_turn_text
+
     e = plan.errors
-    rows = [("segments", f"{plan.n} x {plan.feeds_mm[0]:.3f} mm"),
+    rows = []
+    if target is not None:
+        rows.append(("path", f"{target.path.name}: {target.path_words}"))
+    rows += [("segments (feeds)", feeds_text(plan.feeds_mm)),
             ("bend per pinch", f"{plan.calibration.theta_per_pinch_deg:.3f} deg"),
             ("pinches (distal first)", " ".join(str(int(c)) for c in plan.counts)),
             ("rolls (distal first)",
@@ -37,13 +53,13 @@ def _summary(plan: Any, scene: PlanScene, fit: Any) -> list[tuple[str, str]]:
                      + (" (touches the wall)" if c < 0 else "")))
     if fit is not None:
         rows.append(("wall penetration", "!yes" if fit.penetrates else "no"))
-    rows.append(("turn the shaft after loading", f"{plan.global_roll_deg:+.1f} deg"))
+    rows.append(("after loading", shaft_turn_text(plan.global_roll_deg)))
     return rows
 
 
 def write_plan_views(out_dir: str | Path, plan: Any, *, target: Any = None,
-                     planned_patient_mm: np.ndarray | None = None, fit: Any = None
-                     ) -> dict[str, Path]:
+                     planned_patient_mm: np.ndarray | None = None, fit: Any = None,
+                     scene: PlanScene | None = None) -> dict[str, Path]:
     """``report.html`` and, for an anatomy target, the ``slicer/`` folder.
 
     Parameters
@@ -53,6 +69,7 @@ def write_plan_views(out_dir: str | Path, plan: Any, *, target: Any = None,
     target : anatomy.AnatomyTarget or None (a point target: the report only, base frame)
     planned_patient_mm : (n+1, 3) float, mm, the planned tip in the vessel's axes
     fit : anatomy.FitCheck or None
+    scene : the target's PlanScene if the caller has it already (else built here)
 
     Returns
     -------
@@ -62,8 +79,9 @@ def write_plan_views(out_dir: str | Path, plan: Any, *, target: Any = None,
     out = Path(out_dir)
     d = plan.wire.diameter_mm
     if target is not None:
-        scene = scene_from_target(target, planned_patient_mm, d)
-        title = f"{target.path.name}: planned tip on the vessel"
+        if scene is None:
+            scene = scene_from_target(target, planned_patient_mm, d)
+        title = f"{target.path.name} ({path_words(target.path.name)}): planned tip"
         subtitle = (f"{Path(str(target.vessel.source)).name}, patient coordinates "
                     f"{scene.coordinate_system} (mm), as the input was loaded")
     else:
@@ -74,10 +92,12 @@ def write_plan_views(out_dir: str | Path, plan: Any, *, target: Any = None,
         subtitle = "target file's frame (mm): base first, shaft along +z"
     note = ("Drag to rotate, scroll to zoom, click a legend entry to hide it. The wire is drawn "
             "at its real diameter and coloured by its clearance to the vessel wall (red: "
-            "touching). Segment 1 is the most distal.")
+            "touching). Segment 1 is the most distal. The letters R/L (patient's right / "
+            "left), A/P (anterior / posterior) and S/I (superior / inferior) at the small axes "
+            "beside the tip turn with the view.")
+    summary = _summary(plan, scene, fit, target)
     files = {"report_html": write_report_html(out / "report.html", scene, title=title,
-                                              subtitle=subtitle,
-                                              summary=_summary(plan, scene, fit), note=note)}
+                                              subtitle=subtitle, summary=summary, note=note)}
     if target is None:
         return files
     sys_ = scene.coordinate_system

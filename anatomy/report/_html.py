@@ -94,6 +94,55 @@ def _camera(scene: PlanScene, view_mm: float = 28.0) -> dict:
                        "up": {"x": 0, "y": 0, "z": 1}}, **axes}
 
 
+# the orientation cue: axes this long (mm) beside the tip, lettered at both ends
+CUE_LENGTH_MM = 4.0
+# the narrowest point's label sits this far (pixels) up and right of it, with an arrow
+LABEL_OFFSET_PX = (70, -55)
+# one background over the whole scene: no band where the view runs past the axis walls
+SCENE_BACKGROUND = "#f3f5f8"
+
+
+def orientation_cue(scene: PlanScene) -> tuple[np.ndarray, list[dict]]:
+    """Short axes beside the planned tip and their anatomical letters.
+
+    Returns the cue's line points ((9, 3) with NaN breaks, mm) and one scene annotation
+    per axis end (``x, y, z, text``); none for a point target (no patient axes).
+    """
+    from plancore.orientation import OPPOSITE, axis_letters
+
+    if scene.coordinate_system not in ("RAS", "LPS"):
+        return np.empty((0, 3)), []
+    p = scene.planned_points
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    origin = lo - 0.25 * (hi - lo) - CUE_LENGTH_MM  # off the tip's box, on its low corner
+    pts, notes = [], []
+    for k, letter in enumerate(axis_letters(scene.coordinate_system)):
+        e = np.zeros(3)
+        e[k] = CUE_LENGTH_MM
+        a, b = origin - e, origin + e
+        pts += [a, b, np.full(3, np.nan)]
+        for end, text in ((b, letter), (a, OPPOSITE[letter])):
+            notes.append({"x": float(end[0]), "y": float(end[1]), "z": float(end[2]),
+                          "text": f"<b>{text}</b>", "showarrow": False,
+                          "font": {"size": 15, "color": "#1d2330"},
+                          "bgcolor": "rgba(255,255,255,0.75)"})
+    return np.array(pts), notes
+
+
+def narrowest_annotation(scene: PlanScene) -> dict | None:
+    """The narrowest point's label as a scene annotation: drawn over the 3D view (never
+    behind the wire), offset from the point with an arrow to it."""
+    q = scene.narrowest_point
+    if q is None:
+        return None
+    return {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]),
+            "text": f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
+            "showarrow": True, "arrowhead": 2, "arrowwidth": 1.5, "arrowcolor": "#d7191c",
+            "ax": LABEL_OFFSET_PX[0], "ay": LABEL_OFFSET_PX[1],
+            "font": {"size": 13, "color": "#b3261e"}, "bgcolor": "rgba(255,255,255,0.9)",
+            "bordercolor": "#d7191c", "borderwidth": 1, "borderpad": 3}
+
+
 def build_figure(scene: PlanScene):
     """The plotly Figure of a :class:`PlanScene`."""
     import plotly.graph_objects as go  # noqa: PLC0415 - only when a report is written
@@ -149,16 +198,29 @@ def build_figure(scene: PlanScene):
     q = scene.narrowest_point
     if q is not None:
         fig.add_trace(go.Scatter3d(
-            x=[q[0]], y=[q[1]], z=[q[2]], mode="markers+text", name="narrowest point",
-            text=[f"narrowest {scene.narrowest_clearance_mm:.2f} mm"],
-            textposition="bottom right",
+            x=[q[0]], y=[q[1]], z=[q[2]], mode="markers", name="narrowest point",
+            hovertemplate=f"narrowest {scene.narrowest_clearance_mm:.3f} mm<extra></extra>",
             marker={"size": 7, "color": "#d7191c", "symbol": "diamond",
                     "line": {"color": "#000", "width": 1}}))
+    cue, letters = orientation_cue(scene)
+    if len(cue):
+        fig.add_trace(go.Scatter3d(x=cue[:, 0], y=cue[:, 1], z=cue[:, 2], mode="lines",
+                                   name="orientation (R/L, A/P, S/I)", hoverinfo="skip",
+                                   line={"color": "#1d2330", "width": 4}))
+    label = narrowest_annotation(scene)
     ax, ay, az = _axis_titles(scene.coordinate_system)
+    axis_style = {"showbackground": False, "gridcolor": "#d5dae2", "zerolinecolor": "#c3c9d3"}
+    scene_layout = {"xaxis_title": ax, "yaxis_title": ay, "zaxis_title": az,
+                    "bgcolor": SCENE_BACKGROUND, **_camera(scene),
+                    "annotations": letters + ([label] if label else [])}
+    for a in "xyz":
+        scene_layout[f"{a}axis"] = {**scene_layout[f"{a}axis"], **axis_style}
     fig.update_layout(
-        scene={"xaxis_title": ax, "yaxis_title": ay, "zaxis_title": az, **_camera(scene)},
-        legend={"x": 0.99, "xanchor": "right", "y": 0.99, "bgcolor": "rgba(255,255,255,0.7)"},
-        margin={"l": 0, "r": 0, "t": 0, "b": 0}, paper_bgcolor="#ffffff")
+        scene=scene_layout,
+        # bottom right: plotly's toolbar (the mode bar) is at the top right
+        legend={"x": 0.99, "xanchor": "right", "y": 0.01, "yanchor": "bottom",
+                "bgcolor": "rgba(255,255,255,0.8)"},
+        margin={"l": 0, "r": 0, "t": 0, "b": 0}, paper_bgcolor=SCENE_BACKGROUND)
     return fig
 
 

@@ -13,11 +13,13 @@ from ._lumen import Lumen, LumenModel, LumenPenalty
 from ._nlp import NlpOptions
 from ._planner import ALIGN_MODES, EFFORT_MODES, Planner, PlannerOptions, plan_tip
 from ._result import PlanResult, SolverStats
-from ._segments import SegmentLayout, choose_segments, resolve_segments
+from ._segments import AUTO_ATOL_MM, AUTO_RTOL, SegmentLayout, choose_segments, resolve_segments
 from ._target import PreparedTarget, TargetError, load_target_csv, prepare_target
 
 __all__ = [
     "ALIGN_MODES",
+    "AUTO_ATOL_MM",
+    "AUTO_RTOL",
     "EFFORT_MODES",
     "EXACT_MAX_SEGMENTS",
     "Alignment",
