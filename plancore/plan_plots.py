@@ -33,8 +33,10 @@ def _wall(ax, triangles: np.ndarray, i: int, j: int, box: tuple | None) -> None:
         lo, hi = box
         inside = np.all(tri.max(axis=1) >= lo, axis=1) & np.all(tri.min(axis=1) <= hi, axis=1)
         tri = tri[inside]
+    # the focused views set their limits: no need to measure 20 000 triangles for them
     ax.add_collection(PolyCollection(tri, facecolors=_WALL_COLOUR, edgecolors="none",
-                                     antialiased=False, rasterized=True, zorder=0.5))
+                                     antialiased=False, rasterized=True, zorder=0.5),
+                      autolim=box is None)
 
 
 def _edge_letters(ax, letters: tuple[str, str, str, str]) -> None:
@@ -48,10 +50,11 @@ def _edge_letters(ax, letters: tuple[str, str, str, str]) -> None:
 
 
 def _legend_below(fig, ax, ncol: int, fontsize: float = 8.0) -> None:
-    """The legend of ``ax`` under the panels (never over the data; nothing to search)."""
+    """The legend of ``ax`` at the figure's foot, under the panels (never over the data,
+    and no search for a free place)."""
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=fontsize,
-               frameon=False)
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.005), ncol=ncol,
+               fontsize=fontsize, frameon=False)
 
 
 def plot_vessel_placement(
@@ -87,7 +90,8 @@ def plot_vessel_placement(
     """
     from .orientation import WORDS, radiological_views
 
-    fig = new_figure((15, 6.2))
+    fig = new_figure((15, 6.2), layout=None)
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.16, top=0.89, wspace=0.3)
     axes = fig.subplots(1, 3)
     focus = np.vstack([window_points, tip_points])
     for ax, view in zip(axes, radiological_views(coordinate_system), strict=True):
@@ -159,19 +163,22 @@ def plot_target_vs_plan(
     """
     from .orientation import frame_edges
 
-    fig = new_figure((15, 6.0))
+    fig = new_figure((15, 6.0), layout=None)
+    fig.subplots_adjust(left=0.05, right=0.9, bottom=0.16, top=0.84, wspace=0.3)
     axes = fig.subplots(1, 3)
     err = np.asarray(per_point_errors, dtype=float)
     vmax = max(float(err.max()), 1e-6)
     names = ("seen along the shaft (x-y)", "side view (x-z)", "side view (y-z)")
+    from matplotlib.collections import LineCollection
+
     for v, (ax, (a, b, i, j)) in enumerate(zip(axes, _VIEWS, strict=True)):
         ax.plot(target_points[:, i], target_points[:, j], "-", color="0.3", lw=2,
                 label="target")
         ax.plot(predicted_points[:, i], predicted_points[:, j], "--", color="tab:blue", lw=1.5,
                 label="planned (model)")
-        for k in range(1, target_points.shape[0]):
-            ax.plot([target_points[k, i], predicted_points[k, i]],
-                    [target_points[k, j], predicted_points[k, j]], color="tab:red", lw=1)
+        ax.add_collection(LineCollection(  # each joint's error, target to plan
+            np.stack([target_points[1:, [i, j]], predicted_points[1:, [i, j]]], axis=1),
+            colors="tab:red", linewidths=1))
         sc = ax.scatter(predicted_points[1:, i], predicted_points[1:, j], c=err, cmap="viridis",
                         vmin=0, vmax=vmax, s=22, zorder=3)
         ax.plot(target_points[0, i], target_points[0, j], "ks", ms=6, label="base (shaft end)")
@@ -187,7 +194,8 @@ def plot_target_vs_plan(
         ax.grid(alpha=0.3)
         if frame_to_patient is not None and coordinate_system is not None:
             _edge_letters(ax, frame_edges(frame_to_patient, coordinate_system, i, j))
-    fig.colorbar(sc, ax=axes, shrink=0.8, label="per-point error [mm]")
+    fig.colorbar(sc, cax=fig.add_axes((0.925, 0.22, 0.012, 0.56)),
+                 label="per-point error [mm]")
     _legend_below(fig, axes[0], ncol=4)
     fig.suptitle((title or "Target vs planned tip (red: per-point error)")
                  + (f"\n{frame_note}" if frame_note else ""), fontsize=11)
@@ -242,7 +250,8 @@ def plot_error_along_wire(
     """
     err = np.asarray(per_point_errors, dtype=float)
     s = np.asarray(joint_arc_lengths_mm, dtype=float)
-    fig = new_figure((7.5, 4.2))
+    fig = new_figure((7.5, 4.4), layout=None)
+    fig.subplots_adjust(left=0.11, right=0.88, bottom=0.21, top=0.91)
     ax = fig.subplots()
     n = err.size
     labels = [str(k) for k in range(n, 0, -1)]  # joint p_n ... p_1

@@ -19,7 +19,6 @@ The protocol is specified in ``docs/protocol.md``.
 
 from ._auth import AuthError, load_secret
 from ._clock import Clock, ManualClock, SystemClock
-from ._closed_loop import ClosedLoopJob, closed_loop_options, send_closed_loop
 from ._compiler import Move, Program, Step, StepId, compile_plan, plan_rolls, wrap_angle
 from ._errors import (
     EmergencyStopError,
@@ -78,6 +77,22 @@ from ._sim_transport import (
     serve_pty,
     serve_tcp,
 )
+
+# the closed loop pulls in the estimator (scipy.stats): imported on first use, so that a
+# plain plan or send does not pay for it
+_LAZY = {"ClosedLoopJob": "._closed_loop", "closed_loop_options": "._closed_loop",
+         "send_closed_loop": "._closed_loop"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ESTOP_LINE",

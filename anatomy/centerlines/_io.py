@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import io
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -61,12 +62,32 @@ def read_lines_csv(path: str | Path) -> Lines:
 
 
 def _import_vtk():
+    """The vtk classes the centerline files need, from vtk's own modules: importing the
+    whole ``vtk`` package loads every VTK library and takes seconds."""
     try:
-        import vtk  # noqa: PLC0415 - optional dependency
-        from vtk.util.numpy_support import vtk_to_numpy  # noqa: PLC0415
+        from vtkmodules.util.numpy_support import (  # noqa: PLC0415
+            numpy_to_vtk,
+            vtk_to_numpy,
+        )
+        from vtkmodules.vtkCommonCore import vtkObject, vtkPoints  # noqa: PLC0415
+        from vtkmodules.vtkCommonDataModel import (  # noqa: PLC0415
+            vtkCellArray,
+            vtkPolyData,
+            vtkPolyLine,
+        )
+        from vtkmodules.vtkIOLegacy import vtkPolyDataReader  # noqa: PLC0415
+        from vtkmodules.vtkIOXML import (  # noqa: PLC0415
+            vtkXMLPolyDataReader,
+            vtkXMLPolyDataWriter,
+        )
     except ImportError:
         raise CenterlineError("reading or writing VTP centerlines needs the optional 'vtk' "
                               "package: pip install 'tipplan[vtk]' (or use CSV)") from None
+    vtk = SimpleNamespace(vtkObject=vtkObject, vtkPoints=vtkPoints, vtkCellArray=vtkCellArray,
+                          vtkPolyData=vtkPolyData, vtkPolyLine=vtkPolyLine,
+                          vtkPolyDataReader=vtkPolyDataReader,
+                          vtkXMLPolyDataReader=vtkXMLPolyDataReader,
+                          vtkXMLPolyDataWriter=vtkXMLPolyDataWriter, numpy_to_vtk=numpy_to_vtk)
     return vtk, vtk_to_numpy
 
 
@@ -144,8 +165,8 @@ def write_centerlines_csv(path: str | Path, network: CenterlineNetwork) -> Path:
 def vtk_available() -> bool:
     """Whether the optional vtk package can be imported."""
     try:
-        import vtk  # noqa: F401, PLC0415
-    except ImportError:
+        _import_vtk()
+    except CenterlineError:
         return False
     return True
 
@@ -156,8 +177,7 @@ def write_centerlines_vtp(path: str | Path, network: CenterlineNetwork) -> Path:
     Raises CenterlineError when vtk is not installed.
     """
     vtk, _ = _import_vtk()
-    from vtk.util.numpy_support import numpy_to_vtk  # noqa: PLC0415
-
+    numpy_to_vtk = vtk.numpy_to_vtk
     pts_all = np.vstack([b.points for b in network.branches])
     rad_all = np.concatenate([b.radii for b in network.branches])
     points = vtk.vtkPoints()

@@ -3,7 +3,8 @@
 ``l sin(n theta / 2) / sin(theta / 2) - C_bar = 0`` on ``0 < theta < 2 pi / n``: the
 end-to-end chord of n straight segments of length l, each turned by theta in one plane.
 The left side falls monotonically from n l (theta -> 0) to 0 (theta = 2 pi / n), so the
-root is unique there; it is bracketed and found with Brent's method.
+root is unique there; it is bracketed and found by bisection to 1e-15 rad (about 50
+halvings, no solver library to import).
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import optimize, stats
 
 from .._errors import InvalidValueError, check_finite_scalar, check_int, fail
 from ..types import Calibration
@@ -48,6 +48,10 @@ def _check_chord_inputs(chord_mm: float, n: int, segment_length_mm: float) -> tu
     return c, n, l
 
 
+# bisection stops when the bracket is narrower than this (rad)
+_XTOL, _RTOL = 1e-15, 1e-14
+
+
 def solve_chord(chord_mm: float, n: int, segment_length_mm: float) -> float:
     """theta_star (rad) with ``polygon_chord(theta_star, n, l) == chord_mm``.
 
@@ -68,11 +72,24 @@ def solve_chord(chord_mm: float, n: int, segment_length_mm: float) -> float:
     def residual(theta: float) -> float:
         return float(polygon_chord(theta, n, l)) - c
 
-    try:
-        return float(optimize.brentq(residual, 0.0, upper, xtol=1e-15, rtol=1e-14))
-    except ValueError:  # no sign change: the chord cannot be resolved in floating point
-        raise fail("chord_mm", c, f"a chord the equation can resolve for n = {n}, l = {l:g} mm"
-                   ) from None
+    lo, hi = 0.0, upper
+    f_lo, f_hi = residual(lo), residual(hi)
+    if f_lo == 0.0:
+        return lo
+    if f_hi == 0.0:
+        return hi
+    if (f_lo > 0) == (f_hi > 0):  # no sign change: the chord cannot be resolved in floats
+        raise fail("chord_mm", c, f"a chord the equation can resolve for n = {n}, l = {l:g} mm")
+    while hi - lo > _XTOL + _RTOL * hi:
+        mid = 0.5 * (lo + hi)
+        f_mid = residual(mid)
+        if f_mid == 0.0:
+            return mid
+        if (f_mid > 0) == (f_lo > 0):
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 @dataclass(frozen=True)
@@ -193,6 +210,8 @@ def calibrate_from_trials(chords_mm: Any, n: int, segment_length_mm: float,
     c, n, l = _check_chord_inputs(mean, n, segment_length_mm)
     for trial in chords:
         _check_chord_inputs(trial, n, l)
+    from scipy import stats  # noqa: PLC0415 - scipy.stats is slow to import
+
     half = float(stats.t.ppf(0.5 + confidence / 2, df=chords.size - 1)) * sd / math.sqrt(
         chords.size)
     theta = solve_chord(c, n, l)

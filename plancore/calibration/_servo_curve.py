@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
 from .._errors import InvalidValueError, check_finite_scalar
@@ -86,6 +85,8 @@ def fit_servo_curve(beta_deg: Any, theta_rad: Any) -> ServoCurve:
     if levels.size < 2:
         raise InvalidValueError(f"beta_deg: need trials at >= 2 distinct levels, got "
                                 f"{levels.size}")
+    import cvxpy as cp  # noqa: PLC0415 - cvxpy on first use, not at import
+
     f = cp.Variable(levels.size)
     objective = cp.Minimize(cp.sum_squares(f[which] - theta))
     problem = cp.Problem(objective, [cp.diff(f) >= 0, f >= 0])

@@ -30,7 +30,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy import optimize
 
 from .._errors import InvalidValueError, check_finite_scalar, check_int
 from ..execution import ExecutionNoise
@@ -286,6 +285,8 @@ def fit_execution_noise(
     u0 = np.array([axes[i][j] for i, j in enumerate(best)])
     # least_squares needs a strictly feasible start
     u0 = np.clip(u0, lo + 1e-6 * (hi - lo), hi - 1e-6 * (hi - lo))
+    from scipy import optimize  # noqa: PLC0415 - scipy on first use, not at import
+
     result = optimize.least_squares(residual, u0, bounds=(lo, hi), method="trf",
                                     jac="3-point", diff_step=1e-2, x_scale=hi - lo,
                                     xtol=1e-8, ftol=1e-10, gtol=1e-10, max_nfev=200)

@@ -23,8 +23,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from scipy import stats
-
 from .._errors import check_finite_scalar, check_int
 from ..calibration import solve_chord
 from ._reference import (
@@ -97,6 +95,8 @@ def chord_implied_wire_sigma(chord_mm: float = PAPER_CHORD_MM,
     slope = 1.0 / chord_derivative(theta, n, segment_length_mm)
     sigma = abs(slope) * sd
     dof = trials - 1
+    from scipy import stats  # noqa: PLC0415 - scipy on first use, not at import
+
     lo = sigma * math.sqrt(dof / stats.chi2.ppf(0.975, dof))
     hi = sigma * math.sqrt(dof / stats.chi2.ppf(0.025, dof))
     return WireSigma(theta, slope, sigma, (lo, hi), float(chord_mm), sd, trials, int(n),

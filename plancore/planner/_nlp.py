@@ -151,7 +151,8 @@ def _bspline(x: ca.SX, coeffs: ca.SX) -> ca.SX:
     """Uniform cubic B-spline with control points ``coeffs`` (G + 2, 3) at knot
     positions -1 .. G, evaluated at ``x`` in knot units; (1, 3)."""
     g = coeffs.shape[0]
-    w = ca.vertcat(*[_b3(x - (i - 1)) for i in range(g)])
+    # every kernel at once (one SX operation per step on a g-vector, not g scalar ones)
+    w = _b3(x - ca.DM(np.arange(g, dtype=float) - 1.0))
     return ca.mtimes(w.T, coeffs)
 
 
@@ -299,6 +300,10 @@ class GeneralNlp:
                          "ipopt.warm_start_bound_push": 1e-9,
                          "ipopt.warm_start_slack_bound_push": 1e-9,
                          "ipopt.warm_start_mult_bound_push": 1e-9})
+            # the same problem: reuse the cold solver's derivatives instead of deriving
+            # them again (the exact Hessian is most of the time a solver takes to build)
+            opts.update({key: self._solver.get_function(name) for key, name in (
+                ("grad_f", "nlp_grad_f"), ("jac_g", "nlp_jac_g"), ("hess_lag", "nlp_hess_l"))})
         return ca.nlpsol(self._name + ("_warm" if warm else ""), "ipopt", self._nlp_fn, opts)
 
     def solve(self, u0: np.ndarray, feeds0: np.ndarray, theta: float, max_pinches: float,

@@ -6,18 +6,17 @@ import argparse
 import json
 import math
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
-from plancore import InvalidValueError
+from plancore import SHAPE_NAMES, InvalidValueError
 from plancore.fileio import write_atomic
 
-from .. import benchsuite
 from ._common import load_robot_setup
+
+# the benchmark suite (the noise model, the planner, tqdm) is imported when the command
+# runs, not when plan-tip lists its commands
 
 NAME = "bench"
 HELP = "benchmark: model round trips, simulated open-loop Table I, anatomy targets"
@@ -33,7 +32,7 @@ PARTS = ("round-trip", "open-loop", "anatomy")
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS),
                    help="which benchmarks to run (default all)")
-    p.add_argument("--shapes", nargs="+", default=list(benchsuite.ROUND_TRIP_SHAPES),
+    p.add_argument("--shapes", nargs="+", default=list(SHAPE_NAMES),
                    metavar="NAME", help="paper shapes (C S Angled Hook Helix)")
     p.add_argument("--seeds", type=int, default=3, metavar="K",
                    help="Monte Carlo seeds of the noise fit (seed 0 is reported; the others "
@@ -66,7 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _default_meshes() -> Path | None:
-    repo = Path(benchsuite.__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     candidate = repo.parent / "shared" / "data" / "meshes"
     return candidate if candidate.is_dir() else None
 
@@ -76,6 +75,12 @@ def _table_json(table: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    from .. import benchsuite
+
     if args.jobs < 1 or args.seeds < 1 or args.wires < 1:
         raise InvalidValueError("--jobs, --seeds and --wires must be >= 1")
     unknown = [s for s in args.shapes if s.lower() not in
@@ -160,6 +165,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limits: Any) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
     from .. import closed_loop_bench
 
     if not args.camera_sigma > 0:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import math
 import sys
 from dataclasses import replace
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from plancore import Calibration, InvalidValueError, Wire
+from plancore.fileio import write_atomic
 from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv, resolve_segments
 
 from .. import pipeline
@@ -127,7 +129,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="output folder (default ./plan-tip-out/)")
     out.add_argument("--format", choices=tuple(pipeline.SEQUENCE_FILES), default="csv",
                      help="format of the compiled sequence file (default csv)")
-    out.add_argument("--no-report", action="store_true", help="skip the PNG figures")
+    out.add_argument("--no-report", action="store_true",
+                     help="skip the report: the three PNG figures, report.html and the "
+                          "slicer/ folder (plan.json, the sequence, target.csv and the "
+                          "centerline files are still written)")
+    out.add_argument("--timings", type=Path, metavar="JSON",
+                     help="also write the wall and CPU seconds of every stage to this file "
+                          "(benchmarks/bench_main_job.py reads it)")
     out.add_argument("--json", action="store_true",
                      help="print the plan document on stdout instead of the summary")
     out.add_argument("--send", metavar="URL",
@@ -280,6 +288,10 @@ def run(args: argparse.Namespace) -> int:
 
             print()
             print(table_text(result.navigation))
+    if args.timings is not None:
+        write_atomic(args.timings, json.dumps({"stages": result.stage_times,
+                                               "total": result.stage_times.total()},
+                                              indent=2) + "\n")
     if args.json:  # the summary, which carries the warnings, was not printed
         for note in result.warnings:
             print(f"plan-tip plan: warning: {note}", file=sys.stderr)
@@ -287,7 +299,7 @@ def run(args: argparse.Namespace) -> int:
     unsafe = penetrates or not result.plan.feasible
     if penetrates:
         print(f"plan-tip plan: warning: the planned tip penetrates the vessel wall (clearance "
-              f"{result.fit.min_clearance_mm:.3f} mm at point {result.fit.worst_point})"
+              f"{result.fit.min_clearance_mm:.3f} mm{pipeline.narrowest_text(result)})"
               + (f"; see {files['figure_vessel']}" if "figure_vessel" in files else ""),
               file=sys.stderr)
     if args.send:
