@@ -20,7 +20,12 @@ prints the tables and writes ``benchmarks/results/bench_planner.json``. Sections
    targets, n = 10, with best-known plans): per target the best known RMS, the first
    planner's rounding (``effort="legacy"``), the default and ``effort="thorough"``, their
    ratios to the best known and their plan times, all measured in this run. Plans are
-   scored with the forward model and the best rotation about +z, as the set's README says.
+   scored with the forward model and the best rotation about +z, as the set's README says;
+7. the same set through the command line as a user runs it (``--cli``, or
+   ``--reference-only --cli``): ``plan-tip --target pNN.csv --uniform-feeds --segments 10
+   --segment-length 2``, each plan re-evaluated with an independent forward model (this
+   file's own chain, exactly 2 mm feeds, the target resampled every 2 mm of its own
+   length, the best rotation about +z) against reference.json's best known RMS.
 """
 
 from __future__ import annotations
@@ -31,7 +36,9 @@ import math
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -353,6 +360,114 @@ def reference_section(folder: Path, repeats: int, names: list[str] | None = None
     return rows
 
 
+# ------------------------------------------------------- the set through the CLI --
+def _rot(axis: int, angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    i, j = [k for k in range(3) if k != axis]
+    r = np.eye(3)
+    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+    return r
+
+
+def independent_points(counts: list[int], rolls_rad: list[float], theta_rad: float,
+                       feed_mm: float) -> np.ndarray:
+    """The chain of docs/conventions.md written out here (not plancore's): bend
+    ``B_k = Rz(phi_k) Rx(m_k theta) Rz(-phi_k)``, ``R_k = B_n ... B_k``, ``p_(n+1) = 0``,
+    ``p_k = p_(k+1) + feed R_k e3``; (n+1, 3) mm, base first."""
+    n = len(counts)
+    rot = np.eye(3)
+    pts = [np.zeros(3)]
+    for k in range(n - 1, -1, -1):  # segment n (at the base) first
+        bend = _rot(2, rolls_rad[k]) @ _rot(0, counts[k] * theta_rad) @ _rot(2, -rolls_rad[k])
+        rot = rot @ bend
+        pts.append(pts[-1] + feed_mm * rot[:, 2])
+    return np.array(pts)
+
+
+def target_every(points: np.ndarray, step_mm: float, n: int) -> np.ndarray:
+    """The target polyline at arc lengths 0, step, ..., n step (linear), (n+1, 3)."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    q = np.minimum(np.arange(n + 1) * step_mm, s[-1])
+    return np.column_stack([np.interp(q, s, points[:, k]) for k in range(3)])
+
+
+def rms_best_z_rotation(pred: np.ndarray, target: np.ndarray) -> float:
+    """RMS over the joints (base excluded) after the rotation of ``pred`` about +z that
+    fits best (closed form: the angle of sum(a x b)_z over sum(a . b)_xy)."""
+    a, b = pred[1:], target[1:]
+    g = math.atan2(float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])),
+                   float(np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])))
+    return float(np.sqrt(np.mean(np.sum((a @ _rot(2, g).T - b) ** 2, axis=1))))
+
+
+CLI_ARGS = ("--uniform-feeds", "--segments", "10", "--segment-length", "2")
+
+
+def cli_reference_section(folder: Path, names: list[str] | None = None) -> list[dict]:
+    """Every target of the set planned by ``plan-tip`` in a fresh process, as a user runs
+    it, and re-evaluated independently with exactly 2 mm feeds."""
+    ref = json.loads((folder / "reference.json").read_text())
+    theta = math.radians(ref["theta_per_pinch_deg"])
+    n, step = ref["segments"], ref["segment_length_mm"]
+    names = sorted(ref["targets"]) if names is None else names
+    repo = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(repo)}
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench_planner_cli_") as tmp:
+        for name in tqdm(names, desc="reference set (CLI)", file=sys.stderr, leave=False):
+            out = Path(tmp) / name
+            cmd = [sys.executable, "-m", "tipplan_cli.main", "--target",
+                   str(folder / f"{name}.csv"), *CLI_ARGS, "--out", str(out)]
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=repo,
+                                  check=False)
+            wall = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip()}")
+            doc = json.loads((out / "plan.json").read_text())
+            c = doc["commands"]
+            pts = np.loadtxt(folder / f"{name}.csv", delimiter=",", skiprows=1)
+            pred = independent_points(c["counts"], c["rolls_rad"], theta, step)
+            got = rms_best_z_rotation(pred, target_every(pts, step, n))
+            best = ref["targets"][name]["rms_mm"]
+            rows.append({"target": name, "best_known_rms_mm": best, "cli_rms_mm": got,
+                         "ratio": got / best, "plan_own_rms_mm": doc["errors"]["rms_mm"],
+                         "feeds_mm": c["feeds_mm"], "counts": c["counts"],
+                         "wall_s": wall})
+    return rows
+
+
+def cli_reference_summary(rows: list[dict]) -> dict:
+    ratios = [r["ratio"] for r in rows]
+    feeds = {f for r in rows for f in r["feeds_mm"]}
+    return {"targets": len(rows), "median_ratio": statistics.median(ratios),
+            "max_ratio": max(ratios), "worse_than_1pct": sum(x > 1.01 for x in ratios),
+            "better_than_best_known": sum(x < 1 - 1e-4 for x in ratios),
+            "feeds_mm": sorted(feeds),
+            "max_own_vs_independent_mm": max(abs(r["plan_own_rms_mm"] - r["cli_rms_mm"])
+                                             for r in rows),
+            "goal": "median ratio <= 1.00, max <= 1.03",
+            "goal_met": statistics.median(ratios) <= 1.0 + 1e-9 and max(ratios) <= 1.03}
+
+
+def cli_reference_report(rows: list[dict], s: dict) -> str:
+    parts = ["\n7. reference set through the CLI: plan-tip --target pNN.csv "
+             + " ".join(CLI_ARGS) + "; re-evaluated independently with exactly 2 mm feeds "
+             "(RMS over the joints after the best rotation about +z, mm)"]
+    parts.append(_fmt_table(
+        ["target", "best known", "CLI", "ratio", "plan's own RMS", "s"],
+        [[r["target"], f"{r['best_known_rms_mm']:.5f}", f"{r['cli_rms_mm']:.5f}",
+          f"{r['ratio']:.4f}", f"{r['plan_own_rms_mm']:.5f}", f"{r['wall_s']:.1f}"]
+         for r in rows]))
+    parts.append(f"median ratio {s['median_ratio']:.4f}, max {s['max_ratio']:.4f} "
+                 f"({s['goal']}: {'met' if s['goal_met'] else 'NOT met'}); "
+                 f"{s['worse_than_1pct']}/{s['targets']} more than 1 % worse, "
+                 f"{s['better_than_best_known']} better than the best known; feeds planned "
+                 f"{', '.join(f'{f:g}' for f in s['feeds_mm'])} mm; plan's own RMS vs the "
+                 f"independent one: at most {s['max_own_vs_independent_mm']:.2e} mm apart")
+    return "\n".join(parts)
+
+
 def reference_summary(rows: list[dict]) -> dict:
     out: dict = {"targets": len(rows)}
     for e in ("legacy", "default", "thorough"):
@@ -477,7 +592,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reference", type=Path, default=REFERENCE, metavar="DIR",
                     help="the reference set folder (default ../shared/data/"
                          "planner_reference beside the repository)")
+    ap.add_argument("--cli", action="store_true",
+                    help="also section 7: the reference set through plan-tip, one process "
+                         "per target (with --reference-only: sections 6 and 7)")
+    ap.add_argument("--cli-only", action="store_true",
+                    help="only section 7")
     args = ap.parse_args(argv)
+    if args.cli_only:
+        return _cli_main(args)
     if args.reference_only:
         return _reference_main(args)
     n_random = 3 if args.quick else 8
@@ -502,6 +624,9 @@ def main(argv: list[str] | None = None) -> int:
     if (args.reference / "reference.json").is_file():
         res["reference"] = reference_section(args.reference, 1 if args.quick else 3)
         res["reference_summary"] = reference_summary(res["reference"])
+        if args.cli:
+            res["reference_cli"] = cli_reference_section(args.reference)
+            res["reference_cli_summary"] = cli_reference_summary(res["reference_cli"])
     else:
         print(f"reference set not found at {args.reference}: section 6 skipped",
               file=sys.stderr)
@@ -534,6 +659,8 @@ def main(argv: list[str] | None = None) -> int:
     print(report(res))
     if "reference" in res:
         print(reference_report(res["reference"], res["reference_summary"]))
+    if "reference_cli" in res:
+        print(cli_reference_report(res["reference_cli"], res["reference_cli_summary"]))
     write_atomic(RESULTS, json.dumps(res, indent=2, default=_json_default) + "\n")
     print(f"\nwrote {RESULTS}")
     return 0
@@ -546,13 +673,36 @@ def _reference_main(args: argparse.Namespace) -> int:
         return 2
     t0 = time.perf_counter()
     rows = reference_section(args.reference, 1 if args.quick else 3)
-    res = {"reference": rows, "reference_summary": reference_summary(rows),
-           "meta": {"quick": args.quick, "python": platform.python_version(),
-                    "cpus": os.cpu_count(), "wall_time_s": time.perf_counter() - t0,
-                    "command": "python benchmarks/bench_planner.py --reference-only"
-                    + (" --quick" if args.quick else "")}}
+    res = {"reference": rows, "reference_summary": reference_summary(rows)}
+    if args.cli:
+        res["reference_cli"] = cli_reference_section(args.reference)
+        res["reference_cli_summary"] = cli_reference_summary(res["reference_cli"])
+    res["meta"] = {"quick": args.quick, "python": platform.python_version(),
+                   "cpus": os.cpu_count(), "wall_time_s": time.perf_counter() - t0,
+                   "command": "python benchmarks/bench_planner.py --reference-only"
+                   + (" --quick" if args.quick else "") + (" --cli" if args.cli else "")}
     print(reference_report(rows, res["reference_summary"]))
+    if "reference_cli" in res:
+        print(cli_reference_report(res["reference_cli"], res["reference_cli_summary"]))
     out = RESULTS.with_name("bench_planner_reference.json")
+    write_atomic(out, json.dumps(res, indent=2, default=_json_default) + "\n")
+    print(f"\nwrote {out}")
+    return 0
+
+
+def _cli_main(args: argparse.Namespace) -> int:
+    if not (args.reference / "reference.json").is_file():
+        print(f"bench_planner: no reference.json in {args.reference}; pass --reference DIR "
+              "(section 7 skipped)", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    rows = cli_reference_section(args.reference)
+    res = {"reference_cli": rows, "reference_cli_summary": cli_reference_summary(rows),
+           "meta": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                    "wall_time_s": time.perf_counter() - t0,
+                    "command": "python benchmarks/bench_planner.py --cli-only"}}
+    print(cli_reference_report(rows, res["reference_cli_summary"]))
+    out = RESULTS.with_name("bench_planner_cli.json")
     write_atomic(out, json.dumps(res, indent=2, default=_json_default) + "\n")
     print(f"\nwrote {out}")
     return 0

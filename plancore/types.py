@@ -213,6 +213,12 @@ class HardwareLimits:
             return float(feed_mm)
         return math.floor(feed_mm / self.feed_step_mm + 1e-9) * self.feed_step_mm
 
+    def feed_nearest_grid(self, feed_mm: float) -> float:
+        """The feed on the stage's grid nearest to ``feed_mm`` (mm); halves round up."""
+        if self.feed_step_mm == 0:
+            return float(feed_mm)
+        return math.floor(feed_mm / self.feed_step_mm + 0.5) * self.feed_step_mm
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 

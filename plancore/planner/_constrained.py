@@ -5,8 +5,9 @@ of :class:`._nlp.GeneralNlp` from its optimum: the feeds become variables (their
 fixed, each in the hardware's range) and / or the lumen constraint holds at sample
 points along every segment. The lumen model's foot points and mesh correction are
 refreshed at each solution and the NLP re-solved (warm) until the model agrees with the
-wall at the solution. The feeds are then put on the stage grid with their sum kept, and
-the loss of that rounding is measured.
+wall at the solution. The feeds are then put on the stage grid with their sum kept (the
+nearest grid total to the target's length), and the loss of that rounding is measured
+against the target as given.
 """
 
 from __future__ import annotations
@@ -40,9 +41,18 @@ def joint_arc_lengths(feeds: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.asarray(feeds, dtype=float)[::-1])])
 
 
-def target_at_feeds(polyline: np.ndarray, feeds: np.ndarray) -> np.ndarray:
-    """The target (working-frame polyline) at the joints of ``feeds``: (n+1, 3) mm."""
-    out = resample_at_arc_length(polyline, joint_arc_lengths(feeds))
+def target_at_feeds(polyline: np.ndarray, feeds: np.ndarray,
+                    length_mm: float | None = None) -> np.ndarray:
+    """The target (working-frame polyline) at the joints of ``feeds``: (n+1, 3) mm.
+
+    With ``length_mm`` (the target length the plan covers) the joints' arc lengths are
+    scaled to it, so that the distal joint is compared with the target's end even when
+    the feeds on the stage's grid sum to a hair more or less.
+    """
+    s = joint_arc_lengths(feeds)
+    if length_mm is not None and s[-1] > 0:
+        s = s * (float(length_mm) / s[-1])
+    out = resample_at_arc_length(polyline, s)
     out[0] = polyline[0]
     return out
 
@@ -50,8 +60,9 @@ def target_at_feeds(polyline: np.ndarray, feeds: np.ndarray) -> np.ndarray:
 def feeds_on_grid(feeds: np.ndarray, step: float, low: float, high: float) -> np.ndarray:
     """Feeds on the grid ``q * step`` with their sum kept (largest remainders first).
 
-    The sum of ``feeds`` must itself be on the grid (it is the resampled target length,
-    ``n`` times a feed on the grid). ``step = 0`` returns the feeds unchanged.
+    The sum becomes the grid value nearest to the sum of ``feeds`` (the target's length:
+    19.99999985 mm is fed as 6400 steps of 1/320 mm, not 6399); each feed moves by less
+    than one step. ``step = 0`` returns the feeds unchanged.
     """
     f = np.asarray(feeds, dtype=float)
     if step == 0:
@@ -102,7 +113,7 @@ def _solve_refreshing(run: Any, nlp: Any, u: np.ndarray, feeds: np.ndarray,
                       counts: np.ndarray | None) -> tuple[GeneralSolution, int, int]:
     """Solve, refresh the lumen model at the solution, re-solve warm until it agrees."""
     theta, m, limits = run.theta, run.m, run.limits
-    total = float(np.sum(feeds))
+    total = run.prep.target_length_mm
     solves = iterations = 0
     sol = None
     for _ in range(MAX_REFRESH if model is not None else 1):
@@ -111,7 +122,7 @@ def _solve_refreshing(run: Any, nlp: Any, u: np.ndarray, feeds: np.ndarray,
             kw.update(target_coeffs=coeffs, total_mm=total,
                       feed_range_mm=(limits.feed_min_mm, limits.feed_max_mm))
         else:
-            kw.update(target_joints=target_at_feeds(run.polyline, feeds))
+            kw.update(target_joints=target_at_feeds(run.polyline, feeds, total))
         if model is not None:
             kw.update(lumen=(model.foot, model.tangent, model.bound))
         sol = nlp.solve(u, feeds, theta, m, warm=sol, **kw)
@@ -130,9 +141,10 @@ def _on_grid(run: Any, sol: GeneralSolution, model: LumenModel | None, solves: i
              iterations: int) -> ConstrainedOutcome:
     limits, theta, polyline = run.limits, run.theta, run.polyline
     feeds, u = sol.feeds, sol.u
+    length = run.prep.target_length_mm
     grid = feeds_on_grid(feeds, limits.feed_step_mm, limits.feed_min_mm, limits.feed_max_mm)
-    target = target_at_feeds(polyline, grid)
-    cont_target = target_at_feeds(polyline, feeds)
+    target = target_at_feeds(polyline, grid, length)
+    cont_target = target_at_feeds(polyline, feeds, length)
     cont = forward_points_bend_vectors(u, theta, feeds)
     on_grid = forward_points_bend_vectors(u, theta, grid)
     rms_cont = float(np.sqrt(np.mean(np.sum((cont[1:] - cont_target[1:]) ** 2, axis=1))))
@@ -140,6 +152,7 @@ def _on_grid(run: Any, sol: GeneralSolution, model: LumenModel | None, solves: i
     info = {"mode": "free" if run.free_feeds else "uniform",
             "continuous_mm": [float(f) for f in feeds], "grid_mm": [float(f) for f in grid],
             "grid_step_mm": limits.feed_step_mm, "total_mm": float(np.sum(feeds)),
+            "grid_total_mm": float(np.sum(grid)), "target_length_mm": length,
             "rms_continuous_mm": rms_cont, "rms_on_grid_mm": rms_grid,
             "grid_rounding_loss_rms_mm": rms_grid - rms_cont,
             "max_grid_change_mm": float(np.max(np.abs(grid - feeds)))}
@@ -170,7 +183,7 @@ def constrained_relax(run: Any, u0: np.ndarray, *, free_feeds: bool,
     if model is not None:  # first foot points at the start's shape
         model.refresh(forward_points_bend_vectors(u0, theta, feeds0))
     sol, solves, its = _solve_refreshing(run, nlp, np.asarray(u0, dtype=float), feeds0,
-                                         model, _coeffs(run, float(feeds0.sum())), None)
+                                         model, _coeffs(run, run.prep.target_length_mm), None)
     return _on_grid(run, sol, model, solves, its)
 
 
@@ -189,7 +202,7 @@ def refine_counts(run: Any, counts: np.ndarray, rolls: np.ndarray,
                       None if model is None else model.a, fixed_counts=True)
     u0 = np.column_stack([np.cos(rolls), np.sin(rolls)])
     sol, solves, its = _solve_refreshing(run, nlp, u0, feeds0, model,
-                                         _coeffs(run, float(feeds0.sum())),
+                                         _coeffs(run, run.prep.target_length_mm),
                                          np.asarray(counts, dtype=float))
     return _on_grid(run, sol, model, solves, its)
 

@@ -41,7 +41,8 @@ class PreparedTarget:
     ----------
     points_mm : (n+1, 3) float, mm
         The resampled target in the working frame (base first, base at the origin for
-        ``align="base"``), at arc lengths ``j * feed_mm``.
+        ``align="base"``), at arc lengths ``j * target_feed_mm``: the joints the plan
+        is scored against, on the target as given.
     rotation : (3, 3) float
         Maps the input frame to the working frame: ``working = rotation @ (x - origin)``.
     origin_mm : (3,) float, mm
@@ -49,11 +50,16 @@ class PreparedTarget:
     n : int
         Number of segments.
     feed_mm : float, mm
-        Equal segment feed ``min(length_mm / n, l)``.
+        Equal segment feed: ``target_feed_mm`` on the stage's grid (the nearest step,
+        so that n feeds cover the target; the step below only where n of the nearest
+        would exceed the shapeable tip).
     length_mm : float, mm
         Arc length of the input polyline.
     input_points_mm : (m, 3) float, mm
         The validated input, unchanged.
+    target_feed_mm : float, mm
+        The target's own segment length ``min(length_mm / n, l, tip / n)`` before the
+        grid (None: ``feed_mm``, joints given).
     """
 
     points_mm: np.ndarray
@@ -63,6 +69,12 @@ class PreparedTarget:
     feed_mm: float
     length_mm: float
     input_points_mm: np.ndarray = field(repr=False)
+    target_feed_mm: float | None = None
+
+    @property
+    def target_length_mm(self) -> float:
+        """Arc length of the target the n joints cover (n x ``target_feed_mm``), mm."""
+        return self.n * (self.feed_mm if self.target_feed_mm is None else self.target_feed_mm)
 
     @property
     def feeds_mm(self) -> np.ndarray:
@@ -76,8 +88,10 @@ class PreparedTarget:
             "length_mm": self.length_mm,
             "n_segments": self.n,
             "feed_mm": self.feed_mm,
+            "target_feed_mm": self.feed_mm if self.target_feed_mm is None
+            else self.target_feed_mm,
             "input_first_point_mm": self.origin_mm.tolist(),
-            "unused_tail_mm": max(0.0, self.length_mm - self.n * self.feed_mm),
+            "unused_tail_mm": max(0.0, self.length_mm - self.target_length_mm),
         }
 
 
@@ -255,19 +269,23 @@ def prepare_target(
     n = max(1, math.ceil(length / segment_length_mm - SEGMENT_COUNT_TOLERANCE))
     # equal feeds length / n, but never more than l: a target up to the tolerance longer
     # than n l (measurement noise) is compared over its first n l, the tail left unused
-    feed = min(length / n, segment_length_mm, tip_length_mm / n)
-    # on the stage's grid, rounded down so the resampled target never runs past its end
-    feed = limits.feed_on_grid(feed)
+    target_feed = min(length / n, segment_length_mm, tip_length_mm / n)
+    # on the stage's grid: the nearest step (a target of 19.99999985 mm in 10 segments
+    # is fed 2 mm, not 1.996875), the one below only where the tip would be exceeded;
+    # the plan is compared with the target at j * target_feed, the target as given
+    feed = limits.feed_nearest_grid(target_feed)
+    if n * feed > tip_length_mm + LENGTH_TOLERANCE_MM:
+        feed = limits.feed_on_grid(target_feed)
     tol = LENGTH_TOLERANCE_MM
     if not limits.feed_min_mm - tol <= feed <= limits.feed_max_mm + tol:
         raise TargetError(
             f"target: length {length:.6g} mm in {n} segment(s) needs feeds of {feed:.6g} mm, "
             f"outside the hardware feed range [{limits.feed_min_mm:g}, "
             f"{limits.feed_max_mm:g}] mm; change the segment length or the target")
-    resampled = resample_at_arc_length(pts, np.arange(n + 1) * feed)
+    resampled = resample_at_arc_length(pts, np.arange(n + 1) * target_feed)
     working = (resampled - origin) @ rotation.T
     working[0] = 0.0
-    return PreparedTarget(working, rotation, origin, n, feed, length, pts)
+    return PreparedTarget(working, rotation, origin, n, feed, length, pts, target_feed)
 
 
 def _as_joints(pts: np.ndarray, length: float, l: float, tip_length_mm: float,
