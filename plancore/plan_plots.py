@@ -1,12 +1,14 @@
 """Figures of one plan, from plain arrays (matplotlib imported lazily, Agg, PNG files).
 
-Never imported by the core math. Every function takes arrays in mm and a path and
-returns the path it wrote.
+Never imported by the core math. Every ``*_figure`` function takes arrays in mm and
+returns the matplotlib Figure; its ``plot_*`` twin writes it as a PNG and returns the
+path.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -57,11 +59,17 @@ def _legend_below(fig, ax, ncol: int, fontsize: float = 8.0) -> None:
                fontsize=fontsize, frameon=False)
 
 
-def plot_vessel_placement(
+def plot_vessel_placement(path_points: np.ndarray, window_points: np.ndarray,
+                          tip_points: np.ndarray, out_png: str | Path, **options: Any) -> Path:
+    """:func:`vessel_placement_figure` written to ``out_png``; returns the path."""
+    return save_png(vessel_placement_figure(path_points, window_points, tip_points,
+                                            **options), out_png)
+
+
+def vessel_placement_figure(
     path_points: np.ndarray,
     window_points: np.ndarray,
     tip_points: np.ndarray,
-    out_png: str | Path,
     *,
     network_lines: list[np.ndarray] | None = None,
     wall_triangles: np.ndarray | None = None,
@@ -133,14 +141,20 @@ def plot_vessel_placement(
         _edge_letters(ax, (view.left, view.right, view.bottom, view.top))
     _legend_below(fig, axes[0], ncol=6)
     fig.suptitle(title or "Vessel path, target window and planned tip (patient coordinates)")
-    return save_png(fig, out_png)
+    return fig
 
 
-def plot_target_vs_plan(
+def plot_target_vs_plan(target_points: np.ndarray, predicted_points: np.ndarray,
+                        per_point_errors: np.ndarray, out_png: str | Path, **options: Any) -> Path:
+    """:func:`target_vs_plan_figure` written to ``out_png``; returns the path."""
+    return save_png(target_vs_plan_figure(target_points, predicted_points, per_point_errors,
+                                          **options), out_png)
+
+
+def target_vs_plan_figure(
     target_points: np.ndarray,
     predicted_points: np.ndarray,
     per_point_errors: np.ndarray,
-    out_png: str | Path,
     *,
     title: str = "",
     frame_note: str = ("tip frame: origin at the tip's base where the straight shaft ends, "
@@ -199,7 +213,7 @@ def plot_target_vs_plan(
     _legend_below(fig, axes[0], ncol=4)
     fig.suptitle((title or "Target vs planned tip (red: per-point error)")
                  + (f"\n{frame_note}" if frame_note else ""), fontsize=11)
-    return save_png(fig, out_png)
+    return fig
 
 
 # a joint label's room along the axis, as a fraction of its width: closer labels are
@@ -229,14 +243,21 @@ def label_rows(x: np.ndarray, span: float, room: float = _LABEL_ROOM) -> np.ndar
     return rows
 
 
-def plot_error_along_wire(
+def plot_error_along_wire(per_point_errors: np.ndarray, joint_arc_lengths_mm: np.ndarray,
+                          shapeable_length_mm: float, out_png: str | Path, *,
+                          title: str = "") -> Path:
+    """:func:`error_along_wire_figure` written to ``out_png``; returns the path."""
+    return save_png(error_along_wire_figure(per_point_errors, joint_arc_lengths_mm,
+                                            shapeable_length_mm, title=title), out_png)
+
+
+def error_along_wire_figure(
     per_point_errors: np.ndarray,
     joint_arc_lengths_mm: np.ndarray,
     shapeable_length_mm: float,
-    out_png: str | Path,
     *,
     title: str = "",
-) -> Path:
+):
     """Per-point error along the wire in mm and in % of the shapeable length.
 
     With free feeds the joints are unevenly spaced: every bar is as wide as its closer
@@ -278,4 +299,4 @@ def plot_error_along_wire(
     _legend_below(fig, ax, ncol=1)
     ax.grid(alpha=0.3, axis="y")
     ax.set_title(title or "Segment-wise error along the wire")
-    return save_png(fig, out_png)
+    return fig

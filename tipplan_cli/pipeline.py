@@ -22,6 +22,7 @@ from plancore import Calibration, HardwareLimits, Wire
 from plancore.fileio import write_atomic
 from plancore.planner import PlanResult, choose_segments, plan_tip
 
+from .background import Background
 from .outfolder import OutputFolder
 from .stagetimes import StageTimes
 
@@ -262,6 +263,10 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                         wire=w, provenance=provenance, rng=_rng(),
                         lumen=lum if with_lumen else None, free_feeds=free_feeds, **opts)
 
+    compare = lum is not None and compare_unconstrained
+    background = None
+    if compare and not auto_segments:  # independent of the plan: beside it, on a 2nd core
+        background = Background(lambda: _unconstrained(run(None, False), lum))
     segments_rows = None
     with times.stage("plan"):
         if auto_segments:
@@ -274,17 +279,11 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
         extras["segment_choice"] = {"candidates": segments_rows,
                                     "rule": "smallest n with RMS <= best (1 + 5 %) + 0.01 mm, "
                                             "plans inside the vessel first"}
-    if lum is not None and compare_unconstrained:
+    if background is not None:
+        extras["unconstrained"] = _collect(background, times, "plan without lumen")
+    elif compare:
         with times.stage("plan without lumen"):
-            free = run(plan.n if auto_segments else None, False)
-        free_clear = lum.wall_clearance(free.alignment.to_input_frame(
-            plan_points_along_wire(free)))
-        extras["unconstrained"] = {
-            "rms_mm": free.rms_mm, "max_mm": free.errors.max,
-            "min_clearance_mm": float(free_clear.min()),
-            "counts": list(free.counts), "feeds_mm": list(free.feeds_mm),
-            "plan_time_s": free.wall_time_s,
-            "note": "the same planner without the lumen constraint, for comparison"}
+            extras["unconstrained"] = _unconstrained(run(plan.n, False), lum)
     along = plan_points_along_wire(plan)
     with times.stage("fit check"):
         fit = anatomy.fit_check(target, plan.alignment.to_input_frame(along), wire.diameter_mm)
@@ -296,6 +295,28 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     result = _finish(plan, profile, target, fit, force, extras, times)
     result.narrowest = narrowest_along_wire(plan, along, fit.worst_point)
     return result
+
+
+def _collect(background: Background, times: StageTimes, name: str) -> Any:
+    """The result of a stage that ran in a child process, timed as such (the parent's
+    wait is a stage of its own), or in this process if no child could be started."""
+    if not background.in_child:
+        with times.stage(name):
+            return background.result()
+    with times.stage(f"waiting for: {name}"):
+        value = background.result()
+    times.add(name, background.wall_s, background.cpu_s, parallel=background.forked)
+    return value
+
+
+def _unconstrained(free: PlanResult, lum: Any) -> dict[str, Any]:
+    """The plan without the lumen, as the document's ``unconstrained`` field."""
+    free_clear = lum.wall_clearance(free.alignment.to_input_frame(plan_points_along_wire(free)))
+    return {"rms_mm": free.rms_mm, "max_mm": free.errors.max,
+            "min_clearance_mm": float(free_clear.min()),
+            "counts": list(free.counts), "feeds_mm": list(free.feeds_mm),
+            "plan_time_s": free.wall_time_s,
+            "note": "the same planner without the lumen constraint, for comparison"}
 
 
 def narrowest_along_wire(plan: PlanResult, along: np.ndarray, index: int) -> dict[str, Any]:
@@ -405,14 +426,20 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
                 files["centerlines_vtp"] = anatomy.write_centerlines_vtp(
                     out / "centerlines.vtp", result.target.centerlines)
     if figures:
-        scene = None
+        scene = vessel = None
+        with times.stage("report: import matplotlib"):  # before the fork: once
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.figure  # noqa: F401
         if result.target is not None:
             from anatomy.report import scene_from_target
 
             with times.stage("report scene"):
                 scene = scene_from_target(result.target, result.planned_patient,
                                           plan.wire.diameter_mm)
-        files.update(_figures(result, out, scene))
+        if result.target is not None:  # the largest figure, beside the rest, on a 2nd core
+            png = out / "report_vessel_path.png"  # the folder claims the name here
+            vessel = Background(lambda: _vessel_figure(result, png, scene))
+        files.update(_figures(result, out))
         from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
 
         with times.stage("report.html + slicer/"):
@@ -421,6 +448,8 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
                                      fit=result.fit, scene=scene)
         out.adopt(views.values())  # written from the folder's path: list them too
         files.update(views)
+        if vessel is not None:
+            files["figure_vessel"] = _collect(vessel, times, "figure: vessel")
     if result.navigation is not None:
         files.update(write_navigation(out, result.navigation))
     # files of an earlier run that this run did not rewrite are removed by the folder
@@ -455,36 +484,42 @@ def frame_note(target: Any) -> str:
             "(the letters at the edges say where each view looks)")
 
 
-def _figures(result: PipelineResult, out: Path, scene: Any) -> dict[str, Path]:
+def _vessel_figure(result: PipelineResult, png: Path, scene: Any) -> Path:
+    """``report_vessel_path.png``: the planned tip on the vessel, three patient views."""
+    from anatomy.report import decimated
+    from plancore.plan_plots import plot_vessel_placement
+
+    t = result.target
+    system = str(t.vessel.coordinate_system)
+    others = [b.points for b in t.centerlines.branches] if hasattr(
+        t.centerlines, "branches") else None
+    wv, wf = decimated(t.vessel.vertices, t.vessel.faces, 20_000)
+    return plot_vessel_placement(
+        t.path.path.points, t.patient_points, result.planned_patient, png,
+        network_lines=others, wall_triangles=wv[wf], narrowest_point=scene.narrowest_point,
+        narrowest_label=f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
+        coordinate_system=system, title=vessel_title(t))
+
+
+def vessel_title(target: Any) -> str:
+    """The vessel figure's title: the path with its side in words, and the axes."""
+    from anatomy.paths import path_words
+
+    return (f"{target.path.name} ({path_words(target.path.name)}): vessel path, target "
+            f"window and planned tip (patient axes {target.vessel.coordinate_system})")
+
+
+def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:
+    """The target-vs-plan and error PNGs (the vessel one: :func:`_vessel_figure`)."""
     from plancore import arc_length
-    from plancore.plan_plots import (
-        plot_error_along_wire,
-        plot_target_vs_plan,
-        plot_vessel_placement,
-    )
+    from plancore.plan_plots import plot_error_along_wire, plot_target_vs_plan
 
     plan, times = result.plan, result.stage_times
     figs: dict[str, Path] = {}
     rotation = system = None
     if result.target is not None:
-        t = result.target
-        system = str(t.vessel.coordinate_system)
-        rotation = np.asarray(t.transform, dtype=float)[:3, :3]
-        others = [b.points for b in t.centerlines.branches] if hasattr(
-            t.centerlines, "branches") else None
-        from anatomy.paths import path_words
-        from anatomy.report import decimated
-
-        with times.stage("figure: vessel"):
-            wv, wf = decimated(t.vessel.vertices, t.vessel.faces, 20_000)
-            figs["figure_vessel"] = plot_vessel_placement(
-                t.path.path.points, t.patient_points, result.planned_patient,
-                out / "report_vessel_path.png", network_lines=others, wall_triangles=wv[wf],
-                narrowest_point=scene.narrowest_point,
-                narrowest_label=f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
-                coordinate_system=system,
-                title=f"{t.path.name} ({path_words(t.path.name)}): vessel path, target window "
-                      f"and planned tip (patient axes {system})")
+        system = str(result.target.vessel.coordinate_system)
+        rotation = np.asarray(result.target.transform, dtype=float)[:3, :3]
     to_target = plan.alignment.to_input_frame
     with times.stage("figure: target vs plan"):
         figs["figure_target"] = plot_target_vs_plan(
@@ -501,13 +536,6 @@ def _figures(result: PipelineResult, out: Path, scene: Any) -> dict[str, Path]:
             title=f"Per-point error along the wire (shapeable length "
                   f"{plan.wire.tip_length_mm:g} mm)")
     return figs
-
-
-def shaft_turn_text(global_roll_deg: float) -> str:
-    """Which way to turn the shaft, in words (see :func:`plancore.orientation`)."""
-    from plancore.orientation import shaft_turn_text as text
-
-    return text(global_roll_deg)
 
 
 def narrowest_text(result: PipelineResult) -> str:
@@ -542,6 +570,8 @@ def segment_choice_lines(choice: dict[str, Any] | None) -> list[str]:
 
 def summary_text(result: PipelineResult) -> str:
     """The readable summary the CLI prints."""
+    from plancore.orientation import shaft_turn_text
+
     plan, prog = result.plan, result.program
     lines = []
     if result.target is not None:

@@ -88,6 +88,16 @@ def _summary(program: Program) -> str:
     return "\n".join(lines)
 
 
+def shaft_line(program: Program) -> str:
+    """What the operator does after the wire is shaped: the turn of the shaft, in words."""
+    from plancore.orientation import shaft_turn_text
+
+    roll = program.plan.document.get("global_roll_deg")
+    if roll is None:
+        return "next: load the wire (the plan states no global roll: no turn of the shaft)"
+    return f"next: load the wire, then {shaft_turn_text(float(roll))}"
+
+
 def _ask(step: Step, resumed: bool) -> bool:
     what = "resuming the job; next" if resumed else "about to"
     print(f"{what} bend: step {step.ordinal} ({step.id}: {step.meaning}).\n"
@@ -146,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
         print(_summary(program))
         if closed:
             print(_closed_loop_summary(program))
+        print(shaft_line(program))
         _navigation_advice(checked.document)
         return 0
     if not args.port:
@@ -193,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"done: job {report.job}, {len(program.steps)} steps, "
           f"{len(program.pinch_ids)} pinches, {report.reconnects} reconnect(s)"
           + (f", resumed at step {report.first_ordinal}" if report.resumed else ""))
+    print(shaft_line(program))
     _navigation_advice(checked.document)
     return 0
 
@@ -272,4 +284,5 @@ def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log)
           f"{list(done.counts)}; predicted RMS of the finished tip against the target "
           f"{job.ctrl.reports[-1].predicted_rms_mm:.3f} mm (from the last frame); journal "
           f"{journal}.closed-loop.jsonl")
+    print(shaft_line(program))
     return 0
