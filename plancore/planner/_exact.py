@@ -15,7 +15,6 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from tqdm import tqdm
 
 from .._errors import InvalidValueError
 from ._polish import polish_rolls
@@ -82,6 +81,8 @@ def exact_search(problem: Problem, relaxed_rolls: np.ndarray, rng: np.random.Gen
     per_batch = max(1, _BATCH // starts)
     best_cost = np.empty(len(vectors))
     best_rolls = np.empty((len(vectors), n))
+    from tqdm import tqdm  # noqa: PLC0415 - only when the exact mode runs
+
     bar = tqdm(total=len(vectors), desc="exact mode", unit="vec",
                disable=None if progress else True, leave=False)
     for start in range(0, len(vectors), per_batch):

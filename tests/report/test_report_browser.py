@@ -72,3 +72,38 @@ def test_report_opens_offline_without_errors_and_draws(phantom_outputs, tmp_path
     greenish = (scene[..., 1] > scene[..., 0] + 0.15) & (scene[..., 1] > scene[..., 2] + 0.15)
     assert reddish.mean() > 0.01
     assert greenish.sum() > 200
+
+
+def test_report_legend_clears_the_toolbar_and_the_page_has_no_blank_band(phantom_outputs):
+    sync_playwright = _browser()
+    _, out = phantom_outputs
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+        try:
+            for width, height in ((1400, 820), (1024, 700)):
+                page = browser.new_context(viewport={"width": width, "height": height},
+                                           offline=True).new_page()
+                page.goto((out / "report.html").as_uri(), wait_until="load")
+                page.wait_for_selector("#scene .gl-container canvas", timeout=60_000)
+                page.hover("#scene")  # plotly shows its toolbar on hover
+                page.wait_for_timeout(500)
+                rects = page.evaluate("""() => {
+                    const r = s => { const e = document.querySelector(s);
+                        if (!e) return null; const b = e.getBoundingClientRect();
+                        return [b.left, b.top, b.right, b.bottom]; };
+                    return {bar: r('#scene .modebar'), legend: r('#scene .legend'),
+                            scene: r('#scene'), plot: r('#scene .js-plotly-plot'),
+                            doc: [document.documentElement.scrollWidth,
+                                  document.documentElement.scrollHeight]};
+                }""")
+                bar, legend = rects["bar"], rects["legend"]
+                assert bar is not None and legend is not None
+                apart = (legend[0] >= bar[2] or legend[2] <= bar[0] or legend[1] >= bar[3]
+                         or legend[3] <= bar[1])
+                assert apart, rects
+                # the plot fills its panel: no blank band below or beside it, no scroll
+                scene, plot = rects["scene"], rects["plot"]
+                assert abs(plot[3] - scene[3]) <= 2 and abs(plot[2] - scene[2]) <= 2, rects
+                assert rects["doc"] == [width, height], rects
+        finally:
+            browser.close()
