@@ -241,3 +241,24 @@ def test_choose_segments_prefers_the_smallest_n_within_tolerance():
     feasible = dict.fromkeys(rms, False)
     chosen, _ = choose_segments(plan_for, tuple(rms))
     assert chosen.n == 7
+
+
+@pytest.mark.parametrize("free_feeds", [False, True])
+def test_feeds_cover_a_target_a_hair_short_and_it_is_scored_whole(free_feeds):
+    """A 19.99999985 mm target (the planner reference set's length): the feeds sum to the
+    nearest grid value, 20 mm (6400 steps, not 6390 or 6399), and the plan is scored
+    against the target as given, its last joint against the target's end."""
+    rng = np.random.default_rng(3)
+    feeds = np.full(10, 2.0) * (19.99999985 / 20.0)
+    target = forward_points(rng.uniform(-math.pi, math.pi, 10),
+                            rng.integers(0, 4, 10) * THETA, feeds)
+    plan = plan_tip(target, calibration=CAL, limits=LIMITS, free_feeds=free_feeds)
+    steps = np.asarray(plan.feeds_mm) / GRID
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+    assert round(float(steps.sum())) == 6400
+    scored = plan.alignment.to_input_frame(plan.target_points_mm)
+    np.testing.assert_allclose(scored[-1], target[-1], atol=1e-9)
+    # the reported errors are the distances to those points (recomputed here)
+    pred = plan.alignment.to_input_frame(plan.predicted_points_mm)
+    np.testing.assert_allclose(plan.errors.per_point,
+                               np.linalg.norm(pred[1:] - scored[1:], axis=1), atol=1e-9)

@@ -167,3 +167,39 @@ def test_resampled_joints_lie_on_the_target_at_equal_arc_length(points, l):
         i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
         expected = points[i] + (s - cum[i]) / seg[i] * (points[i + 1] - points[i])
         np.testing.assert_allclose(p, expected - points[0], atol=1e-9)
+
+
+# ---------------------------------------------------------- feeds on the stage grid --
+GRID = 1 / 320  # mm per stage step (the shipped profile's)
+
+
+def test_a_target_a_hair_short_is_fed_the_nearest_step_not_the_one_below():
+    """19.99999985 mm in 10 segments: 2 mm feeds (640 steps), not 1.996875 (639); the
+    joints it is scored against lie on the whole target, every 1.999999985 mm."""
+    length = 19.99999985
+    pts = np.column_stack([np.zeros(81), np.zeros(81), np.linspace(0, length, 81)])
+    prep = _prep(pts, limits=HardwareLimits(feed_step_mm=GRID))
+    assert prep.feed_mm == 2.0
+    assert prep.target_feed_mm == pytest.approx(length / 10, abs=1e-15)
+    np.testing.assert_allclose(prep.points_mm[:, 2], np.arange(11) * length / 10, atol=1e-12)
+    assert prep.target_length_mm == pytest.approx(length, abs=1e-12)
+
+
+@given(st.floats(2.0, 20.0), st.integers(1, 10))
+def test_grid_feed_is_the_nearest_step_within_the_tip(length, n):
+    tip = 20.0
+    assume(length / n >= 0.5 and length / n <= 5.0)
+    pts = np.column_stack([np.zeros(3), np.zeros(3), [0.0, length / 3, length]])
+    lim = HardwareLimits(feed_step_mm=GRID)
+    prep = _prep(pts, l=length / n, tip=tip, limits=lim)
+    assume(prep.n == n)
+    want = prep.target_feed_mm
+    steps = prep.feed_mm / GRID
+    assert abs(steps - round(steps)) < 1e-9  # on the grid
+    assert prep.n * prep.feed_mm <= tip + 1e-6  # never past the shapeable tip
+    # the nearest step, or the one below it where the nearest would pass the tip
+    nearest = math.floor(want / GRID + 0.5) * GRID
+    if n * nearest <= tip + 1e-6:
+        assert abs(prep.feed_mm - want) <= GRID / 2 + 1e-12
+    else:
+        assert prep.feed_mm == pytest.approx(math.floor(want / GRID + 1e-9) * GRID)
