@@ -50,16 +50,22 @@ class Background:
         self._proc = None
         self.forked = False
         self.wall_s = self.cpu_s = 0.0
-        if os.environ.get(SERIAL_ENV) == "1" or "fork" not in \
-                multiprocessing.get_all_start_methods():
-            return
+        if (os.environ.get(SERIAL_ENV) == "1" or multiprocessing.current_process().daemon
+                or "fork" not in multiprocessing.get_all_start_methods()):
+            return  # no fork here, or a daemonic worker that may not have children
         sys.stdout.flush()  # else the child would write the parent's buffered text again
         sys.stderr.flush()
         ctx = multiprocessing.get_context("fork")
         self._conn, child_conn = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child, args=(fn, child_conn), daemon=True)
-        self._proc.start()
-        child_conn.close()
+        proc = ctx.Process(target=_child, args=(fn, child_conn), daemon=True)
+        try:
+            proc.start()
+        except OSError:  # no process to spare (limits): the parent does it
+            self._conn.close()
+            return
+        finally:
+            child_conn.close()
+        self._proc = proc
 
     @property
     def in_child(self) -> bool:

@@ -208,14 +208,16 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                      progress: bool = True, free_feeds: bool = True, lumen: bool = True,
                      margin_mm: float | None = None,
                      auto_segments: tuple[int, ...] | None = None,
-                     compare_unconstrained: bool = True,
+                     compare_unconstrained: bool = True, parallel: bool = False,
                      base_points_mm: np.ndarray | None = None,
                      **plan_options: Any) -> PipelineResult:
     """Mesh (None = bundled phantom) -> named path -> tip target -> plan -> fit check.
 
     The plan keeps the whole wire inside the lumen (``lumen``, the clearance margin from
     the profile unless ``margin_mm``) with free feeds (``free_feeds``); the plan without
-    the lumen is planned too for comparison (``compare_unconstrained``). With
+    the lumen is planned too for comparison (``compare_unconstrained``), with
+    ``parallel`` in a forked child beside the plan (the CLI: one job, two cores; a caller
+    that runs many jobs in parallel leaves it off). With
     ``auto_segments`` (candidate counts) the count is chosen by
     :func:`plancore.planner.choose_segments`. The fit check samples the whole wire
     (every 0.05 mm of every segment), not only the joints.
@@ -265,7 +267,7 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
 
     compare = lum is not None and compare_unconstrained
     background = None
-    if compare and not auto_segments:  # independent of the plan: beside it, on a 2nd core
+    if parallel and compare and not auto_segments:  # independent of the plan: beside it
         background = Background(lambda: _unconstrained(run(None, False), lum))
     segments_rows = None
     with times.stage("plan"):
@@ -351,13 +353,14 @@ def _points_csv(points: np.ndarray) -> str:
 
 
 def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "csv",
-                  figures: bool = True) -> dict[str, Path]:
+                  figures: bool = True, parallel: bool = False) -> dict[str, Path]:
     """Write plan.json, the sequence, target/centerline files and the report figures.
 
     Every file is written atomically through :class:`tipplan_cli.outfolder.OutputFolder`
     (``out / name`` claims the name): the folder's manifest lists what the run wrote, a
     file the tool did not write is never replaced or removed, and a killed run is told
-    apart from a complete one. Returns name -> path (also kept in ``result``).
+    apart from a complete one. Returns name -> path (also kept in ``result``). With
+    ``parallel`` the vessel figure is drawn in a forked child beside the rest.
 
     Raises
     ------
@@ -371,7 +374,7 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                                  sequence=result.program is not None,
                                  navigation=result.navigation is not None))
     with folder as out:
-        return _write_files(result, out, fmt, figures)
+        return _write_files(result, out, fmt, figures, parallel)
 
 
 def planned_outputs(*, anatomy: bool, fmt: str = "csv", figures: bool = True,
@@ -402,8 +405,8 @@ def check_output_folder(out_dir: str | Path, names: list[str],
     OutputFolder(out_dir, inputs=inputs).check(names)
 
 
-def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
-                 ) -> dict[str, Path]:
+def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool,
+                 parallel: bool) -> dict[str, Path]:
     import robot
     from plancore import dumps_plan
 
@@ -436,9 +439,17 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
             with times.stage("report scene"):
                 scene = scene_from_target(result.target, result.planned_patient,
                                           plan.wire.diameter_mm)
-        if result.target is not None:  # the largest figure, beside the rest, on a 2nd core
+        if result.target is not None:
             png = out / "report_vessel_path.png"  # the folder claims the name here
-            vessel = Background(lambda: _vessel_figure(result, png, scene))
+
+            def job() -> Path:
+                return _vessel_figure(result, png, scene)
+
+            if parallel:  # the largest figure, beside the rest in a forked child
+                vessel = Background(job)
+            else:
+                with times.stage("figure: vessel"):
+                    files["figure_vessel"] = job()
         files.update(_figures(result, out))
         from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
 

@@ -165,7 +165,10 @@ def test_aca_plans_inside_with_the_lumen_and_free_feeds(tmp_path, capsys):
     assert len(lum["clearance_along_wire"]["s_mm"]) > 300
     assert doc["unconstrained"]["rms_mm"] > 0
     assert doc["feeds"]["mode"] == "free"
-    assert abs(sum(doc["commands"]["feeds_mm"]) - doc["feeds"]["total_mm"]) < 1e-9
+    # on the stage grid, their sum the grid value nearest to the target's length
+    assert abs(sum(doc["commands"]["feeds_mm"]) - doc["feeds"]["grid_total_mm"]) < 1e-9
+    step = doc["limits"]["feed_step_mm"]
+    assert abs(doc["feeds"]["grid_total_mm"] - doc["feeds"]["target_length_mm"]) <= step / 2
 
 
 def test_a_mesh_read_in_the_wrong_units_is_refused(tmp_path, capsys):

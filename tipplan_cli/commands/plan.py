@@ -227,7 +227,7 @@ def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None
     return pipeline.plan_from_vessel(
         args.vessel, args.path or DEFAULT_PATH, profile=profile, calibration=calibration,
         limits=limits, wire=wire, force=force, anatomy_options=anatomy_options,
-        progress=sys.stderr.isatty(), provenance={"seed": args.seed},
+        progress=sys.stderr.isatty(), provenance={"seed": args.seed}, parallel=True,
         free_feeds=free_feeds, lumen=not args.no_lumen, margin_mm=args.clearance_margin,
         auto_segments=layout.candidates if layout.auto else None,
         base_points_mm=base_points_mm, **options)
@@ -270,7 +270,7 @@ def run(args: argparse.Namespace) -> int:
                                             plan.predicted_points_mm, plan.global_roll_rad,
                                             plan.errors.rms)
     files = pipeline.write_outputs(result, args.out, fmt=args.format,
-                                   figures=not args.no_report)
+                                   figures=not args.no_report, parallel=True)
     if args.json:
         sys.stdout.write(files["plan"].read_text(encoding="utf-8"))
     else:
