@@ -21,6 +21,11 @@ imports, argument parsing). Other engineers share the CPU of these machines: CPU
 how much work a stage did when wall time is inflated by load (the machine's load average is
 recorded beside the numbers). Prints a table and writes
 ``benchmarks/results/bench_main_job.json``.
+
+``--repo DIR`` measures another checkout the same way (e.g. ``git archive`` of an older
+commit), to compare two versions under the same load; one without ``--timings`` gives the
+whole-process numbers only. The children run without ``PYTHONDONTWRITEBYTECODE``, as an
+installed tool does (compiled modules cached after the first run).
 """
 
 from __future__ import annotations
@@ -46,6 +51,11 @@ GOAL_WALL_S = 5.0
 GOAL_HELP_S = 1.0
 
 
+def _env(repo: Path, **more: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, "PYTHONPATH": str(repo), **more}
+
+
 def _run(args: list[str], env: dict[str, str], timings: Path | None) -> dict:
     """One ``plan-tip ARGS`` in a fresh process: wall, CPU, exit status, stage times."""
     cmd = [sys.executable, "-m", "tipplan_cli.main", *args]
@@ -53,7 +63,8 @@ def _run(args: list[str], env: dict[str, str], timings: Path | None) -> dict:
         cmd += ["--timings", str(timings)]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, check=False)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env,
+                          cwd=env["PYTHONPATH"], check=False)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -69,15 +80,17 @@ def _run(args: list[str], env: dict[str, str], timings: Path | None) -> dict:
     return row
 
 
-def _case(name: str, args: list[str], repeats: int, tmp: Path) -> dict:
+def _case(name: str, args: list[str], repeats: int, tmp: Path, repo: Path,
+          stages: bool) -> dict:
     """Cold (empty numba cache) then ``repeats`` warm runs of one main job."""
     cache = tmp / f"numba-{name}"
     cache.mkdir()
-    env = {**os.environ, "PYTHONPATH": str(REPO), "NUMBA_CACHE_DIR": str(cache)}
+    env = _env(repo, NUMBA_CACHE_DIR=str(cache))
     out = tmp / f"out-{name}"
     runs = []
     for k in range(repeats + 1):
-        runs.append(_run([*args, "--out", str(out)], env, tmp / f"timings-{name}-{k}.json"))
+        timings = tmp / f"timings-{name}-{k}.json" if stages else None
+        runs.append(_run([*args, "--out", str(out)], env, timings))
         print(f"  {name}: {'cold' if k == 0 else f'warm {k}'} {runs[-1]['wall_s']:.2f} s wall, "
               f"{runs[-1]['cpu_s']:.2f} s CPU", file=sys.stderr)
     return {"args": args, "cold": runs[0], "warm_runs": runs[1:], "warm": _median(runs[1:])}
@@ -85,10 +98,11 @@ def _case(name: str, args: list[str], repeats: int, tmp: Path) -> dict:
 
 def _median(runs: list[dict]) -> dict:
     """Per-quantity median over runs (stages too)."""
-    out = {k: statistics.median(r[k] for r in runs)
-           for k in ("wall_s", "cpu_s", "startup_wall_s", "startup_cpu_s", "load_avg_1min")}
-    out["stages"] = {s: {q: statistics.median(r["stages"][s][q] for r in runs)
-                         for q in ("wall_s", "cpu_s")} for s in runs[0]["stages"]}
+    out = {k: statistics.median(r[k] for r in runs) for k in runs[0] if k.endswith("_s")
+           or k == "load_avg_1min"}
+    if "stages" in runs[0]:
+        out["stages"] = {s: {q: statistics.median(r["stages"][s][q] for r in runs)
+                             for q in ("wall_s", "cpu_s")} for s in runs[0]["stages"]}
     return out
 
 
@@ -96,13 +110,15 @@ def _table(cases: dict) -> str:
     cols = [(name, part) for name in cases for part in ("cold", "warm")]
     stages: list[str] = []
     for name in cases:
-        for s in cases[name]["cold"]["stages"]:
+        for s in cases[name]["cold"].get("stages", {}):
             if s not in stages:
                 stages.append(s)
     head = ["stage"] + [f"{n} {p}" for n, p in cols]
-    rows = [["start-up (imports)"] + [
-        f"{cases[n][p]['startup_wall_s']:.2f} / {cases[n][p]['startup_cpu_s']:.2f}"
-        for n, p in cols]]
+    rows = []
+    if stages:
+        rows.append(["start-up (imports)"] + [
+            f"{cases[n][p]['startup_wall_s']:.2f} / {cases[n][p]['startup_cpu_s']:.2f}"
+            for n, p in cols])
     for s in stages:
         rows.append([s] + [
             (f"{cases[n][p]['stages'][s]['wall_s']:.2f} / {cases[n][p]['stages'][s]['cpu_s']:.2f}"
@@ -123,25 +139,38 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3, metavar="K",
                     help="warm runs per case after the cold one (default 3; median)")
+    ap.add_argument("--repo", type=Path, default=REPO, metavar="DIR",
+                    help="the checkout to measure (default this one)")
+    ap.add_argument("--cases", nargs="+", choices=("phantom", "ica_tree"),
+                    default=["phantom", "ica_tree"], help="which main jobs (default both)")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
+    repo = args.repo.resolve()
+    stages = "--timings" in (repo / "tipplan_cli" / "commands" / "plan.py").read_text(
+        encoding="utf-8")
     res: dict = {"meta": {"python": platform.python_version(), "cpus": os.cpu_count(),
                           "machine": platform.machine(),
                           "command": f"python benchmarks/bench_main_job.py --repeats "
-                                     f"{args.repeats}",
+                                     f"{args.repeats}" + ("" if repo == REPO
+                                                          else f" --repo {repo}")
+                                     + f" --cases {' '.join(args.cases)}",
+                          "repo": str(repo),
                           "goal": f"warm main job <= {GOAL_WALL_S:g} s wall on an idle "
                                   f"2-core machine; plan-tip --help < {GOAL_HELP_S:g} s"}}
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    helps = [_run(["--help"], env, None) for _ in range(args.repeats + 1)]
+    helps = [_run(["--help"], _env(repo), None) for _ in range(args.repeats + 1)]
     res["help"] = {"runs": helps, "wall_s": statistics.median(r["wall_s"] for r in helps),
                    "cpu_s": statistics.median(r["cpu_s"] for r in helps)}
     cases = {}
     with tempfile.TemporaryDirectory(prefix="bench_main_job_") as tmp:
-        cases["phantom"] = _case("phantom", [], args.repeats, Path(tmp))
-        if SHARED_MESH.is_file():
+        if "phantom" in args.cases:
+            cases["phantom"] = _case("phantom", [], args.repeats, Path(tmp), repo, stages)
+        if "ica_tree" not in args.cases:
+            pass
+        elif SHARED_MESH.is_file():
             cases["ica_tree"] = _case("ica_tree", ["--vessel", str(SHARED_MESH), "--path",
-                                                   "port0_port1"], args.repeats, Path(tmp))
+                                                   "port0_port1"], args.repeats, Path(tmp),
+                                      repo, stages)
         else:
             print(f"bench_main_job: {SHARED_MESH} not found (../shared absent): the "
                   "cerebral_ica_tree case is skipped", file=sys.stderr)
@@ -157,8 +186,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name} warm: {w['wall_s']:.2f} s wall, {w['cpu_s']:.2f} s CPU (goal <= "
               f"{GOAL_WALL_S:g} s wall on an idle machine; load average "
               f"{w['load_avg_1min']:.1f} on {os.cpu_count()} CPUs during the runs)")
-    write_atomic(RESULTS, json.dumps(res, indent=2) + "\n")
-    print(f"\nwrote {RESULTS}")
+    out = RESULTS if repo == REPO else RESULTS.with_name(f"bench_main_job_{repo.name}.json")
+    write_atomic(out, json.dumps(res, indent=2) + "\n")
+    print(f"\nwrote {out}")
     return 0
 
 

@@ -230,9 +230,9 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     ``units``, ``coords``, ``window_end_mm``, ``centerlines``, ``backend``);
     ``plan_options`` to :func:`plancore.planner.plan_tip`.
     """
-    import anatomy
-
     times = StageTimes()
+    with times.stage("import anatomy"):
+        import anatomy
     with times.stage("anatomy"):
         target = anatomy.target_from_vessel(mesh_path, path=path,
                                             tip_length_mm=wire.tip_length_mm,
