@@ -23,7 +23,9 @@ from plancore.fileio import write_atomic
 from plancore.planner import PlanResult, choose_segments, plan_tip
 from plancore.robust import ExecutedOptions, summary_lines
 
+from .background import Background
 from .outfolder import OutputFolder
+from .stagetimes import StageTimes
 
 # the navigation study's files (plan-tip --navigate); the same names as
 # navigation.report.NAVIGATION_FILES, kept here so that planning does not import navigation
@@ -61,6 +63,9 @@ class PipelineResult:
     program : robot.Program, the compiled sequence
     warnings : list of str, what a forced compile overrode
     files : dict name -> Path, filled by :func:`write_outputs`
+    narrowest : dict or None, where the fit check found the least clearance along the
+        wire: ``s_mm`` (arc length from the tip's base) and ``segment`` (1 = distal)
+    stage_times : StageTimes, wall and CPU seconds of every stage that ran
     """
 
     plan: PlanResult
@@ -73,6 +78,8 @@ class PipelineResult:
     warnings: list[str] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
     navigation: Any = None  # a navigation.NavigationStudy (plan-tip --navigate)
+    narrowest: dict[str, Any] | None = None
+    stage_times: StageTimes = field(default_factory=StageTimes)
 
 
 def _compile(document: dict[str, Any], profile: Any, what_if: bool
@@ -98,7 +105,8 @@ def _compile(document: dict[str, Any], profile: Any, what_if: bool
 
 
 def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
-            force: bool, more: dict[str, Any] | None = None) -> PipelineResult:
+            force: bool, more: dict[str, Any] | None = None,
+            times: StageTimes | None = None) -> PipelineResult:
     extras: dict[str, Any] = {"profile": {"name": profile.name, "sha256": profile.sha256},
                               **(more or {})}
     planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
@@ -109,12 +117,15 @@ def _finish(plan: PlanResult, profile: Any, target: Any, fit: Any,
                              "planned_tip_patient_mm": np.round(patient, 6).tolist()}
     plan = plan.with_extras(**extras)
     doc = plan.to_document()
+    times = StageTimes() if times is None else times
     # a plan that leaves the vessel is written and compiled, but marked: send refuses it
-    program, warnings = _compile(doc, profile, force)
+    with times.stage("compile"):
+        program, warnings = _compile(doc, profile, force)
     if not plan.feasible:
         warnings.insert(0, infeasible_message(plan, target))
     warnings += _diagnose(plan)
-    return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings)
+    return PipelineResult(plan, doc, target, fit, planned, patient, program, warnings,
+                          stage_times=times)
 
 
 def with_navigation(result: PipelineResult, profile: Any, force: bool,
@@ -202,9 +213,11 @@ def plan_from_points(points_mm: np.ndarray, *, profile: Any, calibration: Calibr
     ``force`` compiles a plan whose calibration or limits differ from the profile's.
     ``executed``: the executed result and robust choice (None: neither).
     """
-    plan = plan_tip(points_mm, calibration=calibration, limits=limits, **plan_options)
-    plan, extras = _executed(plan, profile, None, executed)
-    return _finish(plan, profile, None, None, force, extras)
+    times = StageTimes()
+    with times.stage("plan"):
+        plan = plan_tip(points_mm, calibration=calibration, limits=limits, **plan_options)
+        plan, extras = _executed(plan, profile, None, executed)
+    return _finish(plan, profile, None, None, force, extras, times=times)
 
 
 def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
@@ -213,7 +226,7 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                      progress: bool = True, free_feeds: bool = True, lumen: bool = True,
                      margin_mm: float | None = None,
                      auto_segments: tuple[int, ...] | None = None,
-                     compare_unconstrained: bool = True,
+                     compare_unconstrained: bool = True, parallel: bool = False,
                      base_points_mm: np.ndarray | None = None,
                      executed: ExecutedOptions | None = DEFAULT_EXECUTED,
                      **plan_options: Any) -> PipelineResult:
@@ -221,7 +234,9 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
 
     The plan keeps the whole wire inside the lumen (``lumen``, the clearance margin from
     the profile unless ``margin_mm``) with free feeds (``free_feeds``); the plan without
-    the lumen is planned too for comparison (``compare_unconstrained``). With
+    the lumen is planned too for comparison (``compare_unconstrained``), with
+    ``parallel`` in a forked child beside the plan (the CLI: one job, two cores; a caller
+    that runs many jobs in parallel leaves it off). With
     ``auto_segments`` (candidate counts) the count is chosen by
     :func:`plancore.planner.choose_segments`. The fit check samples the whole wire
     (every 0.05 mm of every segment), not only the joints. ``executed`` predicts what
@@ -236,16 +251,19 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     ``units``, ``coords``, ``window_end_mm``, ``centerlines``, ``backend``);
     ``plan_options`` to :func:`plancore.planner.plan_tip`.
     """
-    import anatomy
-
-    target = anatomy.target_from_vessel(mesh_path, path=path,
-                                        tip_length_mm=wire.tip_length_mm, progress=progress,
-                                        **(anatomy_options or {}))
+    times = StageTimes()
+    with times.stage("import anatomy"):
+        import anatomy
+    with times.stage("anatomy"):
+        target = anatomy.target_from_vessel(mesh_path, path=path,
+                                            tip_length_mm=wire.tip_length_mm,
+                                            progress=progress, **(anatomy_options or {}))
     provenance = {"source": "anatomy", "path": path,
                   "mesh": str(mesh_path) if mesh_path else "bundled phantom",
                   **plan_options.pop("provenance", {})}
     margin = profile.clearance_margin_mm if margin_mm is None else float(margin_mm)
-    lum = anatomy.lumen_for_target(target, wire.diameter_mm, margin) if lumen else None
+    with times.stage("lumen"):
+        lum = anatomy.lumen_for_target(target, wire.diameter_mm, margin) if lumen else None
     rng = plan_options.pop("rng", None)
     seed = rng.bit_generator.state if rng is not None else None
 
@@ -268,37 +286,74 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                         wire=w, provenance=provenance, rng=_rng(),
                         lumen=lum if with_lumen else None, free_feeds=free_feeds, **opts)
 
+    compare = lum is not None and compare_unconstrained
+    background = None
+    if parallel and compare and not auto_segments:  # independent of the plan: beside it
+        background = Background(lambda: _unconstrained(run(None, False), lum))
     segments_rows = None
-    if auto_segments:
-        plan, segments_rows = choose_segments(lambda n: run(n, True), tuple(auto_segments))
-    else:
-        plan = run(None, True)
-    # the wall as the executed wires meet it, also when the plan ignored it (--no-lumen)
-    wall = lum if lum is not None or executed is None else anatomy.lumen_for_target(
-        target, wire.diameter_mm, margin)
-    plan, extras = _executed(plan, profile, wall, executed)
+    with times.stage("plan"):
+        if auto_segments:
+            plan, segments_rows = choose_segments(lambda n: run(n, True),
+                                                  tuple(auto_segments))
+        else:
+            plan = run(None, True)
+        # the wall as the executed wires meet it, also when the plan ignored it (--no-lumen)
+        wall = lum if lum is not None or executed is None else anatomy.lumen_for_target(
+            target, wire.diameter_mm, margin)
+        plan, extras = _executed(plan, profile, wall, executed)
     if segments_rows is not None:
         extras["segment_choice"] = {"candidates": segments_rows,
                                     "rule": "smallest n with RMS <= best (1 + 5 %) + 0.01 mm, "
                                             "plans inside the vessel first"}
-    if lum is not None and compare_unconstrained:
-        free = run(plan.n if auto_segments else None, False)
-        free_clear = lum.wall_clearance(free.alignment.to_input_frame(
-            plan_points_along_wire(free)))
-        extras["unconstrained"] = {
-            "rms_mm": free.rms_mm, "max_mm": free.errors.max,
-            "min_clearance_mm": float(free_clear.min()),
-            "counts": list(free.counts), "feeds_mm": list(free.feeds_mm),
-            "plan_time_s": free.wall_time_s,
-            "note": "the same planner without the lumen constraint, for comparison"}
-    planned = plan.alignment.to_input_frame(plan_points_along_wire(plan))
-    fit = anatomy.fit_check(target, planned, wire.diameter_mm)
+    if background is not None:
+        extras["unconstrained"] = _collect(background, times, "plan without lumen")
+    elif compare:
+        with times.stage("plan without lumen"):
+            extras["unconstrained"] = _unconstrained(run(plan.n, False), lum)
+    along = plan_points_along_wire(plan)
+    with times.stage("fit check"):
+        fit = anatomy.fit_check(target, plan.alignment.to_input_frame(along), wire.diameter_mm)
     if plan.lumen is not None:  # the narrowest point where a clinician looks: patient axes
         narrow = plan.alignment.to_input_frame(
             np.asarray([plan.lumen["narrowest"]["point_plan_mm"]], dtype=float))
         extras["narrowest_point_patient_mm"] = np.round(_patient(target, narrow)[0],
                                                         6).tolist()
-    return _finish(plan, profile, target, fit, force, extras)
+    result = _finish(plan, profile, target, fit, force, extras, times)
+    result.narrowest = narrowest_along_wire(plan, along, fit.worst_point)
+    return result
+
+
+def _collect(background: Background, times: StageTimes, name: str) -> Any:
+    """The result of a stage that ran in a child process, timed as such (the parent's
+    wait is a stage of its own), or in this process if no child could be started."""
+    if not background.in_child:
+        with times.stage(name):
+            return background.result()
+    with times.stage(f"waiting for: {name}"):
+        value = background.result()
+    times.add(name, background.wall_s, background.cpu_s, parallel=background.forked)
+    return value
+
+
+def _unconstrained(free: PlanResult, lum: Any) -> dict[str, Any]:
+    """The plan without the lumen, as the document's ``unconstrained`` field."""
+    free_clear = lum.wall_clearance(free.alignment.to_input_frame(plan_points_along_wire(free)))
+    return {"rms_mm": free.rms_mm, "max_mm": free.errors.max,
+            "min_clearance_mm": float(free_clear.min()),
+            "counts": list(free.counts), "feeds_mm": list(free.feeds_mm),
+            "plan_time_s": free.wall_time_s,
+            "note": "the same planner without the lumen constraint, for comparison"}
+
+
+def narrowest_along_wire(plan: PlanResult, along: np.ndarray, index: int) -> dict[str, Any]:
+    """Arc length (mm from the tip's base) and segment (1 = distal) of sample ``index`` of
+    the wire sampled by :func:`plan_points_along_wire` (``along``, (m, 3))."""
+    from plancore import arc_length
+
+    s = float(arc_length(np.asarray(along, dtype=float))[int(index)])
+    joints = np.concatenate([[0.0], np.cumsum(np.asarray(plan.feeds_mm)[::-1])])
+    j = int(np.clip(np.searchsorted(joints, s, side="left") - 1, 0, plan.n - 1))
+    return {"s_mm": s, "segment": plan.n - j}
 
 
 def plan_points_along_wire(plan: PlanResult, spacing_mm: float = 0.05) -> np.ndarray:
@@ -322,13 +377,14 @@ def _points_csv(points: np.ndarray) -> str:
 
 
 def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "csv",
-                  figures: bool = True) -> dict[str, Path]:
+                  figures: bool = True, parallel: bool = False) -> dict[str, Path]:
     """Write plan.json, the sequence, target/centerline files and the report figures.
 
     Every file is written atomically through :class:`tipplan_cli.outfolder.OutputFolder`
     (``out / name`` claims the name): the folder's manifest lists what the run wrote, a
     file the tool did not write is never replaced or removed, and a killed run is told
-    apart from a complete one. Returns name -> path (also kept in ``result``).
+    apart from a complete one. Returns name -> path (also kept in ``result``). With
+    ``parallel`` the vessel figure is drawn in a forked child beside the rest.
 
     Raises
     ------
@@ -342,7 +398,7 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, *, fmt: str = "cs
                                  sequence=result.program is not None,
                                  navigation=result.navigation is not None))
     with folder as out:
-        return _write_files(result, out, fmt, figures)
+        return _write_files(result, out, fmt, figures, parallel)
 
 
 def planned_outputs(*, anatomy: bool, fmt: str = "csv", figures: bool = True,
@@ -373,35 +429,62 @@ def check_output_folder(out_dir: str | Path, names: list[str],
     OutputFolder(out_dir, inputs=inputs).check(names)
 
 
-def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool
-                 ) -> dict[str, Path]:
+def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool,
+                 parallel: bool) -> dict[str, Path]:
     import robot
     from plancore import dumps_plan
 
+    times = result.stage_times
     files: dict[str, Path] = {}
-    files["plan"] = write_atomic(out / "plan.json", dumps_plan(result.document))
-    if result.program is not None:
-        files["sequence"] = write_atomic(out / SEQUENCE_FILES[fmt],
-                                         robot.export_program(result.program, fmt))
-    plan = result.plan
-    files["target"] = write_atomic(out / "target.csv", _points_csv(
-        plan.alignment.to_input_frame(plan.target_points_mm)))
-    if result.target is not None:
-        import anatomy
+    with times.stage("files"):
+        files["plan"] = write_atomic(out / "plan.json", dumps_plan(result.document))
+        if result.program is not None:
+            files["sequence"] = write_atomic(out / SEQUENCE_FILES[fmt],
+                                             robot.export_program(result.program, fmt))
+        plan = result.plan
+        files["target"] = write_atomic(out / "target.csv", _points_csv(
+            plan.alignment.to_input_frame(plan.target_points_mm)))
+        if result.target is not None:
+            import anatomy
 
-        files["centerlines"] = anatomy.write_centerlines_csv(
-            out / "centerlines.csv", result.target.centerlines)
-        if anatomy.vtk_available():
-            files["centerlines_vtp"] = anatomy.write_centerlines_vtp(
-                out / "centerlines.vtp", result.target.centerlines)
+            files["centerlines"] = anatomy.write_centerlines_csv(
+                out / "centerlines.csv", result.target.centerlines)
+            if anatomy.vtk_available():
+                files["centerlines_vtp"] = anatomy.write_centerlines_vtp(
+                    out / "centerlines.vtp", result.target.centerlines)
     if figures:
+        scene = vessel = None
+        with times.stage("report: import matplotlib"):  # before the fork: once
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+        if result.target is not None:
+            from anatomy.report import scene_from_target
+
+            with times.stage("report scene"):
+                scene = scene_from_target(result.target, result.planned_patient,
+                                          plan.wire.diameter_mm)
+        if result.target is not None:
+            png = out / "report_vessel_path.png"  # the folder claims the name here
+
+            def job() -> Path:
+                return _vessel_figure(result, png, scene)
+
+            if parallel:  # the largest figure, beside the rest in a forked child
+                vessel = Background(job)
+            else:
+                with times.stage("figure: vessel"):
+                    files["figure_vessel"] = job()
         files.update(_figures(result, out))
         from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
 
-        views = write_plan_views(out, result.plan, target=result.target,
-                                 planned_patient_mm=result.planned_patient, fit=result.fit)
+        with times.stage("report.html + slicer/"):
+            views = write_plan_views(out, result.plan, target=result.target,
+                                     planned_patient_mm=result.planned_patient,
+                                     fit=result.fit, scene=scene)
         out.adopt(views.values())  # written from the folder's path: list them too
         files.update(views)
+        if vessel is not None:
+            files["figure_vessel"] = _collect(vessel, times, "figure: vessel")
     if result.navigation is not None:
         files.update(write_navigation(out, result.navigation))
     # files of an earlier run that this run did not rewrite are removed by the folder
@@ -422,51 +505,108 @@ def write_navigation(out: Any, study: Any) -> dict[str, Path]:
     return {keys[name]: write_atomic(out / name, data) for name, data in content.items()}
 
 
+def frame_note(target: Any) -> str:
+    """The tip frame in anatomical words, for the target-vs-plan figure."""
+    from plancore.orientation import direction_words
+
+    if target is None:
+        return "the target file's frame: first point = base, shaft along +z"
+    r = np.asarray(target.transform, dtype=float)[:3, :3]
+    system = str(target.vessel.coordinate_system)
+    return (f"tip frame: origin at the tip's base where the straight shaft ends; +z along the "
+            f"shaft towards the tip points {direction_words(r[:, 2], system)}, +x "
+            f"{direction_words(r[:, 0], system)}, +y {direction_words(r[:, 1], system)} "
+            "(the letters at the edges say where each view looks)")
+
+
+def _vessel_figure(result: PipelineResult, png: Path, scene: Any) -> Path:
+    """``report_vessel_path.png``: the planned tip on the vessel, three patient views."""
+    from anatomy.report import decimated
+    from plancore.plan_plots import plot_vessel_placement
+
+    t = result.target
+    system = str(t.vessel.coordinate_system)
+    others = [b.points for b in t.centerlines.branches] if hasattr(
+        t.centerlines, "branches") else None
+    wv, wf = decimated(t.vessel.vertices, t.vessel.faces, 20_000)
+    return plot_vessel_placement(
+        t.path.path.points, t.patient_points, result.planned_patient, png,
+        network_lines=others, wall_triangles=wv[wf], narrowest_point=scene.narrowest_point,
+        narrowest_label=f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
+        coordinate_system=system, title=vessel_title(t))
+
+
+def vessel_title(target: Any) -> str:
+    """The vessel figure's title: the path with its side in words, and the axes."""
+    from anatomy.paths import path_words
+
+    return (f"{target.path.name} ({path_words(target.path.name)}): vessel path, target "
+            f"window and planned tip (patient axes {target.vessel.coordinate_system})")
+
+
 def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:
+    """The target-vs-plan and error PNGs (the vessel one: :func:`_vessel_figure`)."""
     from plancore import arc_length
-    from plancore.plan_plots import (
-        plot_error_along_wire,
-        plot_target_vs_plan,
-        plot_vessel_placement,
-    )
+    from plancore.plan_plots import plot_error_along_wire, plot_target_vs_plan
 
-    plan = result.plan
+    plan, times = result.plan, result.stage_times
     figs: dict[str, Path] = {}
+    rotation = system = None
     if result.target is not None:
-        t = result.target
-        others = [b.points for b in t.centerlines.branches] if hasattr(
-            t.centerlines, "branches") else None
-        from anatomy.report import decimated, scene_from_target
-
-        scene = scene_from_target(t, result.planned_patient, plan.wire.diameter_mm)
-        wv, wf = decimated(t.vessel.vertices, t.vessel.faces, 20_000)
-        figs["figure_vessel"] = plot_vessel_placement(
-            t.path.path.points, t.patient_points, result.planned_patient,
-            out / "report_vessel_path.png", network_lines=others, wall_triangles=wv[wf],
-            narrowest_point=scene.narrowest_point,
-            narrowest_label=f"narrowest: {scene.narrowest_clearance_mm:.2f} mm to the wall",
-            axis_labels=(("x (L)", "y (P)", "z (S)") if str(t.vessel.coordinate_system)
-                         .upper().startswith("LPS") else ("x (R)", "y (A)", "z (S)")),
-            title=f"{t.path.name}: vessel path, target window and planned tip "
-                  f"(patient axes, {t.vessel.coordinate_system})")
+        system = str(result.target.vessel.coordinate_system)
+        rotation = np.asarray(result.target.transform, dtype=float)[:3, :3]
     to_target = plan.alignment.to_input_frame
-    frame = ("tip frame: origin where the tip leaves the straight shaft, shaft along +z, "
-             "the vessel's bend towards -y" if result.target is not None else
-             "the target file's frame: first point = base, shaft along +z")
-    figs["figure_target"] = plot_target_vs_plan(
-        to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
-        plan.errors.per_point, out / "report_target_vs_plan.png",
-        title=f"Target vs planned tip: RMS {plan.errors.rms:.3f} mm, "
-              f"max {plan.errors.max:.3f} mm", frame_note=frame)
+    with times.stage("figure: target vs plan"):
+        figs["figure_target"] = plot_target_vs_plan(
+            to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
+            plan.errors.per_point, out / "report_target_vs_plan.png",
+            title=f"Target vs planned tip: RMS {plan.errors.rms:.3f} mm, "
+                  f"max {plan.errors.max:.3f} mm", frame_note=frame_note(result.target),
+            frame_to_patient=rotation, coordinate_system=system)
     s = arc_length(plan.predicted_points_mm)[1:]
-    figs["figure_errors"] = plot_error_along_wire(
-        plan.errors.per_point, s, plan.wire.tip_length_mm, out / "report_segment_errors.png",
-        title=f"Per-point error along the wire (shapeable length {plan.wire.tip_length_mm:g} mm)")
+    with times.stage("figure: errors"):
+        figs["figure_errors"] = plot_error_along_wire(
+            plan.errors.per_point, s, plan.wire.tip_length_mm,
+            out / "report_segment_errors.png",
+            title=f"Per-point error along the wire (shapeable length "
+                  f"{plan.wire.tip_length_mm:g} mm)")
     return figs
+
+
+def narrowest_text(result: PipelineResult) -> str:
+    """`` at 16.06 mm along the tip (segment 1)``: where the fit check's least clearance
+    lies, in mm of arc length from the tip's base."""
+    where = result.narrowest
+    if where is None:
+        return ""
+    return f" at {where['s_mm']:.2f} mm along the tip (segment {where['segment']})"
+
+
+def segment_choice_lines(choice: dict[str, Any] | None) -> list[str]:
+    """With ``--segments auto``: the counts tried, their RMS, and why one was chosen."""
+    if not choice:
+        return []
+    from plancore.planner import AUTO_ATOL_MM, AUTO_RTOL
+
+    rows = choice["candidates"]
+    inside = [r for r in rows if r["feasible"]]
+    pool = inside or rows
+    best = min(r["rms_mm"] for r in pool)
+    limit = best * (1 + AUTO_RTOL) + AUTO_ATOL_MM
+    chosen = next(r for r in rows if r["chosen"])
+    tried = ", ".join(f"{r['n']} (RMS {r['rms_mm']:.3f} mm"
+                      + ("" if r["feasible"] else ", leaves the vessel") + ")" for r in rows)
+    among = "of the plans inside the vessel" if inside else "(no plan stays inside)"
+    return [f"segments auto: tried n = {tried}",
+            f"segments chose n = {chosen['n']}: the smallest n whose RMS is within "
+            f"{100 * AUTO_RTOL:g} % + {AUTO_ATOL_MM:g} mm of the best {among} "
+            f"({best:.3f} mm, so at most {limit:.3f} mm)"]
 
 
 def summary_text(result: PipelineResult) -> str:
     """The readable summary the CLI prints."""
+    from plancore.orientation import shaft_turn_text
+
     plan, prog = result.plan, result.program
     lines = []
     if result.target is not None:
@@ -481,6 +621,7 @@ def summary_text(result: PipelineResult) -> str:
     lines.append(f"plan     n = {plan.n} segments of {seg_text}, theta* = "
                  f"{plan.calibration.theta_per_pinch_deg:.3f} deg/pinch, "
                  f"M = {plan.limits.max_pinches}{profile}")
+    lines += segment_choice_lines(plan.extras.get("segment_choice"))
     lines += ["", "  seg  roll [deg]  pinches  feed [mm]  error [mm]  roll quant. [deg]"]
     per_seg = e.per_point[::-1]  # errors run base to tip; joint p_k ends segment k
     for k in range(plan.n):
@@ -494,8 +635,8 @@ def summary_text(result: PipelineResult) -> str:
               f"mean {e.mean:.4f} mm, max {e.max:.4f} mm, "
               f"min {e.min:.4f} mm; relaxed optimum RMS {plan.relaxed_rms_mm:.4f} mm "
               "(lower bound)",
-              f"shaft    global roll {plan.global_roll_deg:+.3f} deg: turn the shaft by this "
-              "after loading (operator's torque; not sent to the robot)"]
+              f"shaft    after loading, {shaft_turn_text(plan.global_roll_deg)}; the "
+              "operator's torque, not sent to the robot"]
     if plan.alignment.mode == "rigid":
         lines.append(f"rigid alignment: base offset {plan.alignment.base_offset_mm:.4f} mm "
                      "(transform in plan.json: alignment)")
@@ -503,9 +644,7 @@ def summary_text(result: PipelineResult) -> str:
         f = result.fit
         verdict = "PENETRATES THE WALL" if f.penetrates else "inside the lumen"
         lum = plan.lumen or {}
-        where = (f" at {lum['narrowest']['s_mm']:.2f} mm along the tip (segment "
-                 f"{lum['narrowest']['segment']})" if "narrowest" in lum
-                 else f" at sample {f.worst_point}")
+        where = narrowest_text(result)
         lines.append(f"fit      min clearance to the wall along the whole wire "
                      f"{f.min_clearance_mm:.3f} mm{where} ({verdict}; required "
                      f"{lum.get('required_clearance_mm', 0.0):.3f} mm beyond the wire radius)")
@@ -538,6 +677,8 @@ def summary_text(result: PipelineResult) -> str:
                  + f", {1000 * s.wall_time_s:.1f} ms")
     for w in result.warnings:
         lines.append(f"warning  {w}")
+    if result.stage_times:
+        lines.append(f"time     {result.stage_times.line()}")
     if result.files:
         lines.append("wrote    " + ", ".join(str(p) for p in result.files.values()))
     return "\n".join(lines)

@@ -6,19 +6,18 @@ import argparse
 import json
 import math
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
-from plancore import InvalidValueError
+from plancore import SHAPE_NAMES, InvalidValueError
 from plancore.fileio import write_atomic
 
-from .. import benchsuite
 from ..outfolder import check_writable_dir
 from ._common import camera_sigma_mm, load_robot_setup, worker_count
+
+# the benchmark suite (the noise model, the planner, tqdm) is imported when the command
+# runs, not when plan-tip lists its commands
 
 NAME = "bench"
 HELP = "benchmark: model round trips, simulated open-loop Table I, anatomy targets"
@@ -37,7 +36,7 @@ MAX_WIRES = 100_000
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS),
                    help="which benchmarks to run (default all)")
-    p.add_argument("--shapes", nargs="+", default=list(benchsuite.ROUND_TRIP_SHAPES),
+    p.add_argument("--shapes", nargs="+", default=list(SHAPE_NAMES),
                    metavar="NAME", help="paper shapes (C S Angled Hook Helix)")
     p.add_argument("--seeds", type=int, default=3, metavar="K",
                    help="Monte Carlo seeds of the noise fit (seed 0 is reported; the others "
@@ -70,7 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _default_meshes() -> Path | None:
-    repo = Path(benchsuite.__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     candidate = repo.parent / "shared" / "data" / "meshes"
     return candidate if candidate.is_dir() else None
 
@@ -89,6 +88,8 @@ def _meshes(args: argparse.Namespace) -> Path | None:
     if not args.meshes.is_dir():
         raise InvalidValueError(f"--meshes {args.meshes}: not a folder; give the folder of "
                                 "real meshes, or leave --meshes out for the phantom only")
+    from .. import benchsuite
+
     names = sorted(benchsuite.REAL_MESH_UNITS)
     if not any((args.meshes / n).is_file() for n in names):
         raise InvalidValueError(f"--meshes {args.meshes}: none of the benchmark's meshes "
@@ -97,6 +98,12 @@ def _meshes(args: argparse.Namespace) -> Path | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    from .. import benchsuite
+
     for option, value, most in (("--seeds", args.seeds, MAX_SEEDS),
                                 ("--wires", args.wires, MAX_WIRES)):
         if not 1 <= value <= most:
@@ -185,6 +192,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limits: Any) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
     from .. import closed_loop_bench
 
     shapes = [s for s in args.shapes if s.lower() in ("c", "s", "angled", "hook")]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import math
 import sys
 from dataclasses import replace
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from plancore import Calibration, InvalidValueError, Wire
+from plancore.fileio import write_atomic
 from plancore.planner import ALIGN_MODES, EFFORT_MODES, load_target_csv, resolve_segments
 from plancore.robust import DEFAULT_SAMPLES, ExecutedOptions
 from plancore.robust._executed import MAX_SAMPLES
@@ -136,7 +138,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="output folder (default ./plan-tip-out/)")
     out.add_argument("--format", choices=tuple(pipeline.SEQUENCE_FILES), default="csv",
                      help="format of the compiled sequence file (default csv)")
-    out.add_argument("--no-report", action="store_true", help="skip the PNG figures")
+    out.add_argument("--no-report", action="store_true",
+                     help="skip the report: the three PNG figures, report.html and the "
+                          "slicer/ folder (plan.json, the sequence, target.csv and the "
+                          "centerline files are still written)")
+    out.add_argument("--timings", type=Path, metavar="JSON",
+                     help="also write the wall and CPU seconds of every stage to this file "
+                          "(benchmarks/bench_main_job.py reads it)")
     out.add_argument("--json", action="store_true",
                      help="print the plan document on stdout instead of the summary")
     out.add_argument("--send", metavar="URL",
@@ -249,7 +257,7 @@ def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None
     return pipeline.plan_from_vessel(
         args.vessel, args.path or DEFAULT_PATH, profile=profile, calibration=calibration,
         limits=limits, wire=wire, force=force, anatomy_options=anatomy_options,
-        progress=sys.stderr.isatty(), provenance={"seed": args.seed},
+        progress=sys.stderr.isatty(), provenance={"seed": args.seed}, parallel=True,
         free_feeds=free_feeds, lumen=not args.no_lumen, margin_mm=args.clearance_margin,
         auto_segments=layout.candidates if layout.auto else None,
         base_points_mm=base_points_mm, **options)
@@ -292,7 +300,7 @@ def run(args: argparse.Namespace) -> int:
                                             plan.predicted_points_mm, plan.global_roll_rad,
                                             plan.errors.rms)
     files = pipeline.write_outputs(result, args.out, fmt=args.format,
-                                   figures=not args.no_report)
+                                   figures=not args.no_report, parallel=True)
     if args.json:
         sys.stdout.write(files["plan"].read_text(encoding="utf-8"))
     else:
@@ -310,6 +318,10 @@ def run(args: argparse.Namespace) -> int:
 
             print()
             print(table_text(result.navigation))
+    if args.timings is not None:
+        write_atomic(args.timings, json.dumps({"stages": result.stage_times,
+                                               "total": result.stage_times.total()},
+                                              indent=2) + "\n")
     if args.json:  # the summary, which carries the warnings, was not printed
         for note in result.warnings:
             print(f"plan-tip plan: warning: {note}", file=sys.stderr)
@@ -317,7 +329,7 @@ def run(args: argparse.Namespace) -> int:
     unsafe = penetrates or not result.plan.feasible
     if penetrates:
         print(f"plan-tip plan: warning: the planned tip penetrates the vessel wall (clearance "
-              f"{result.fit.min_clearance_mm:.3f} mm at point {result.fit.worst_point})"
+              f"{result.fit.min_clearance_mm:.3f} mm{pipeline.narrowest_text(result)})"
               + (f"; see {files['figure_vessel']}" if "figure_vessel" in files else ""),
               file=sys.stderr)
     if args.send:
