@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 import threading
 import time
@@ -26,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from plancore.closed_loop import Measurement, simulate_measurement
+from plancore.closed_loop import MODES, Measurement, simulate_measurement
 from plancore.fileio import write_atomic
 
 from ._errors import RobotError
@@ -124,6 +125,9 @@ class FolderCamera:
         if not isinstance(doc, dict):
             raise CameraError(f"camera frame {answer}: expected a JSON object, got "
                               f"{type(doc).__name__}{fix}")
+        if "error" in doc:
+            raise CameraError(f"camera frame {answer}: the camera reports an error: "
+                              f"{doc['error']}{fix}")
         if doc.get("frame") != frame or isinstance(doc.get("frame"), bool):
             raise CameraError(f"camera frame {answer}: its \"frame\" is {doc.get('frame')!r}, "
                               f"expected {frame} (the number in the file name){fix}")
@@ -142,26 +146,62 @@ class FolderCamera:
             raise CameraError(f"camera frame {answer}: {text}{fix}") from None
 
 
+_REQUEST_NAME = re.compile(r"request-(\d+)\.json")
+
+
+def _answer_request(req: Path, frame: int, hardware: Any, sigma_mm: float,
+                    rng: np.random.Generator) -> dict[str, Any]:
+    """The frame document answering one request file (an error document if it is bad)."""
+    try:
+        doc = json.loads(req.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return {"frame": frame, "error": f"request {req.name} is not readable JSON ({exc})"}
+    if not isinstance(doc, dict):
+        return {"frame": frame, "error": f"request {req.name}: expected a JSON object, got "
+                                         f"{type(doc).__name__}"}
+    if doc.get("frame") != frame or isinstance(doc.get("frame"), bool):
+        return {"frame": frame, "error": f"request {req.name}: its \"frame\" is "
+                                         f"{doc.get('frame')!r}, expected {frame}"}
+    segments = doc.get("segments_bent")
+    if not isinstance(segments, int) or isinstance(segments, bool) or segments < 1:
+        return {"frame": frame, "error": f"request {req.name}: \"segments_bent\" must be an "
+                                         f"integer >= 1, got {segments!r}"}
+    mode = doc.get("mode", "3d")
+    if mode not in MODES:
+        return {"frame": frame, "error": f"request {req.name}: \"mode\" is {mode!r}; "
+                                         f"allowed: one of {MODES}"}
+    try:
+        meas = VirtualCamera(hardware, sigma_mm, mode, rng).measure(segments, frame)
+    except (ValueError, RobotError) as exc:
+        return {"frame": frame, "error": str(exc)}
+    return {"format": "tipplan.camera-frame", "version": 1, "frame": frame,
+            **meas.to_dict()}
+
+
 def serve_folder_camera(folder: str | os.PathLike, hardware: Any, *, sigma_mm: float = 0.05,
                         rng: np.random.Generator | None = None,
                         stop: threading.Event | None = None, poll_s: float = 0.02) -> None:
-    """Answer camera requests in ``folder`` from the virtual bench (runs until ``stop``)."""
+    """Answer camera requests in ``folder`` from the virtual bench (runs until ``stop``).
+
+    A request that cannot be answered (not JSON, fields missing or wrong, no wire) gets a
+    frame file holding ``{"frame": N, "error": "..."}`` (N from the request's file name),
+    which the host reports in one line; the camera keeps serving. A file whose name is
+    not ``request-NNNN.json`` is left alone.
+    """
     path = Path(folder)
     path.mkdir(parents=True, exist_ok=True)
     rng = rng if rng is not None else np.random.default_rng()
     stop = stop or threading.Event()
     while not stop.is_set():
         for req in sorted(path.glob("request-*.json")):
+            match = _REQUEST_NAME.fullmatch(req.name)
+            if match is None:
+                continue
+            frame = int(match.group(1))
+            body = _answer_request(req, frame, hardware, sigma_mm, rng)
             try:
-                doc = json.loads(req.read_text(encoding="utf-8"))
-                frame = int(doc["frame"])
-                cam = VirtualCamera(hardware, sigma_mm, str(doc.get("mode", "3d")), rng)
-                meas = cam.measure(int(doc["segments_bent"]), frame)
-                body = {"format": "tipplan.camera-frame", "version": 1, "frame": frame,
-                        **meas.to_dict()}
-            except (OSError, ValueError, KeyError, RobotError) as exc:
-                body = {"frame": -1, "error": str(exc)}
-                frame = int(doc.get("frame", -1)) if isinstance(doc, dict) else -1
-            write_atomic(frame_path(path, frame), json.dumps(body) + "\n")
-            req.unlink(missing_ok=True)
+                write_atomic(frame_path(path, frame), json.dumps(body) + "\n")
+                req.unlink(missing_ok=True)
+            except OSError:
+                continue  # the folder went away or is read-only: try again next poll
         stop.wait(poll_s)

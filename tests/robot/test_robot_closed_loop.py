@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections import Counter
 
 import numpy as np
@@ -154,3 +155,48 @@ def test_folder_camera_names_what_is_wrong_with_a_frame(tmp_path, doc, message):
     with pytest.raises(Exception, match=message) as info:
         FolderCamera(tmp_path, timeout_s=1).measure(1, 0)
     assert "replace frame-0000.json with a corrected frame" in str(info.value)
+
+
+class _StraightWire:
+    """A stand-in bench holding a wire of two bent segments (lab frame, mm)."""
+
+    class wire:  # noqa: N801
+        class state:  # noqa: N801
+            points = np.array([[0, 0, 0], [0, -0.25, 1.98], [0, -0.75, 3.9]], dtype=float)
+
+
+@pytest.mark.parametrize(("request_text", "message"), [
+    ("{not json", "is not readable JSON"),
+    ("[1, 2]", "expected a JSON object, got list"),
+    ('{"frame": "zero", "segments_bent": 2}', r"its \"frame\" is 'zero', expected 0"),
+    ('{"frame": 0}', r"\"segments_bent\" must be an integer >= 1, got None"),
+    ('{"frame": 0, "segments_bent": 2, "mode": "4d"}', r"\"mode\" is '4d'"),
+    ('{"frame": 0, "segments_bent": 5}', "2 segments protrude, the host expects 5"),
+])
+def test_virtual_camera_answers_a_malformed_request_with_a_clean_error(tmp_path,
+                                                                       request_text, message):
+    import threading
+
+    from robot._camera import CameraError, serve_folder_camera
+
+    (tmp_path / "request-0000.json").write_text(request_text)
+    stop = threading.Event()
+    t = threading.Thread(target=serve_folder_camera, args=(tmp_path, _StraightWire()),
+                         kwargs={"sigma_mm": 1e-9, "stop": stop}, daemon=True)
+    t.start()
+    try:
+        for _ in range(500):  # the camera answers the request the test wrote, not the host's
+            if (tmp_path / "frame-0000.json").exists():
+                break
+            time.sleep(0.01)
+        cam = FolderCamera(tmp_path, timeout_s=5)
+        with pytest.raises(CameraError, match="the camera reports an error: .*" + message):
+            cam.measure(2, 0)
+        assert t.is_alive()  # it keeps serving: the next (good) request is answered
+        meas = cam.measure(2, 1)
+    finally:
+        stop.set()
+        t.join(5)
+    assert meas.points_mm == pytest.approx(_StraightWire.wire.state.points[1:], abs=1e-6)
+    body = json.loads((tmp_path / "frame-0000.json").read_text())
+    assert body["frame"] == 0 and "error" in body
