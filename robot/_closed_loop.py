@@ -129,6 +129,10 @@ class ClosedLoopJob:
         self.trim_level = self.profile.trim_pinch_level
         self.options = closed_loop_options(self.profile, plan.calibration.theta_per_pinch_rad,
                                            options)
+        if self.options.camera_sigma_mm is None and getattr(camera, "sigma_mm", None):
+            # frames must state a noise plausible for this camera (--camera-sigma)
+            self.options = dataclasses.replace(self.options,
+                                               camera_sigma_mm=float(camera.sigma_mm))
         trim_theta = self.options.trim_theta_rad
         self.limits = self.profile.hardware_limits()
         self.ctrl = ClosedLoopController(target_mm, plan.commands, plan.calibration,
@@ -144,9 +148,11 @@ class ClosedLoopJob:
         self.path = Path(journal_path)
         self.frames = 0
         self.events: list[dict[str, Any]] = []
+        # the camera's noise only screens new frames: a resume may change --camera-sigma
+        opts = {k: v for k, v in self.options.to_dict().items() if k != "camera_sigma_mm"}
         ident = hashlib.sha256(json.dumps(
             {"format": "tipplan.closed-loop-job", "version": 1, "plan": plan.sha256,
-             "profile": self.profile.sha256, "options": self.options.to_dict(),
+             "profile": self.profile.sha256, "options": opts,
              "slots": len(self.ids)}, sort_keys=True).encode()).hexdigest()
         self.program = ClosedLoopProgram(
             plan=plan, profile=self.profile, steps=self.steps,  # type: ignore[arg-type]
@@ -193,7 +199,7 @@ class ClosedLoopJob:
                 self._decide_segment_steps(self.ctrl.active)
             elif kind == "frame":
                 self.frames += 1
-                rep = self.ctrl.observe(_measurement(ev))
+                rep = self.ctrl.observe(_measurement(ev), check_noise=False)
                 self._after_frame(rep, log=False)
             elif kind == "pinch":
                 self.ctrl.add_pinch()
@@ -340,6 +346,7 @@ class ClosedLoopJob:
             if self.ctrl.awaiting_frame:  # the steps up to the measurement point ran
                 j = self.ctrl.k + 1
                 meas = self.camera.measure(j, self.frames)
+                self.ctrl.check_frame(meas)  # a refused frame is not journalled: retake it
                 self._log({"kind": "frame", "frame": self.frames,
                            "measurement": meas.to_dict()})
                 self.frames += 1

@@ -39,14 +39,20 @@ from .._errors import InvalidValueError, check_finite_scalar, check_int
 from ..types import Calibration, CommandSequence, HardwareLimits
 from ._chain import compose
 from ._measurement import Measurement
+from ._plausible import (
+    ImplausibleMeasurementError,
+    check_fit,
+    check_frame_noise,
+    check_mean_bend,
+    sigma_ceiling_mm,
+)
 from ._posterior import SpreadPrior, WirePosterior, theta_posterior
 from ._replan import ReplanResult, pinch_once, replan_remaining
 from ._shapefit import FitResult, fit_bent_part
 from ._trim import best_trim, trim_rolls
 
-
-class ImplausibleMeasurementError(InvalidValueError):
-    """The camera frames contradict the wire: the loop stops rather than act on them."""
+__all__ = ["ClosedLoopController", "ClosedLoopOptions", "CycleReport",
+           "ImplausibleMeasurementError", "SegmentCommand"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,13 @@ class ClosedLoopOptions:
         (at least 3), as a share of the calibrated bend per pinch, outside which the
         wire cannot be doing what the pinches do (slipping, open jaws, a camera that does
         not see the wire)
+    camera_sigma_mm : float or None, mm, the noise the camera is known to have (the
+        host's ``--camera-sigma``); a frame stating a noise outside ``camera_sigma_range``
+        times it is refused. None: only the wire's own ceiling applies (:mod:`._plausible`)
+    camera_sigma_range : (low, high) factors of ``camera_sigma_mm``
+    max_scale_error, scale_z : the frames' common scale (fitted against the known
+        segment lengths) may be off by at most ``max_scale_error`` or ``scale_z``
+        standard deviations, whichever is larger
     """
 
     roll_sigma_rad: float = math.radians(5.0)
@@ -102,6 +115,10 @@ class ClosedLoopOptions:
     max_fit_rms: float = 6.0
     plausible_bend_range: tuple[float, float] = (0.25, 4.0)
     trim_window_rad: float = math.radians(90.0)
+    camera_sigma_mm: float | None = None
+    camera_sigma_range: tuple[float, float] = (0.2, 5.0)
+    max_scale_error: float = 0.02
+    scale_z: float = 5.0
 
     def __post_init__(self) -> None:
         check_finite_scalar("roll_sigma_rad", self.roll_sigma_rad, low=0, low_open=True)
@@ -116,6 +133,14 @@ class ClosedLoopOptions:
         if not 0 <= low < 1 < high:
             raise InvalidValueError(f"plausible_bend_range = {self.plausible_bend_range!r}: "
                                     "expected (low, high) with 0 <= low < 1 < high")
+        if self.camera_sigma_mm is not None:
+            check_finite_scalar("camera_sigma_mm", self.camera_sigma_mm, low=0, low_open=True)
+        low, high = self.camera_sigma_range
+        if not 0 < low <= 1 <= high:
+            raise InvalidValueError(f"camera_sigma_range = {self.camera_sigma_range!r}: "
+                                    "expected (low, high) with 0 < low <= 1 <= high")
+        check_finite_scalar("max_scale_error", self.max_scale_error, low=0, low_open=True)
+        check_finite_scalar("scale_z", self.scale_z, low=0, low_open=True)
 
     def to_dict(self) -> dict[str, Any]:
         return {"roll_sigma_deg": math.degrees(self.roll_sigma_rad),
@@ -129,7 +154,10 @@ class ClosedLoopOptions:
                 "trim_every_segment": self.trim_every_segment,
                 "trim_window_deg": math.degrees(self.trim_window_rad),
                 "max_fit_rms": self.max_fit_rms,
-                "plausible_bend_range": list(self.plausible_bend_range)}
+                "plausible_bend_range": list(self.plausible_bend_range),
+                "camera_sigma_mm": self.camera_sigma_mm,
+                "camera_sigma_range": list(self.camera_sigma_range),
+                "max_scale_error": self.max_scale_error, "scale_z": self.scale_z}
 
 
 @dataclass(frozen=True)
@@ -363,14 +391,16 @@ class ClosedLoopController:
         self.k += 1
 
     # ---------------------------------------------------------------- estimate --
-    def observe(self, frame: Measurement) -> CycleReport:
-        """Take the camera frame of segments k..1, update the estimate, re-plan."""
+    def observe(self, frame: Measurement, *, check_noise: bool = True) -> CycleReport:
+        """Take the camera frame of segments k..1, update the estimate, re-plan.
+
+        ``check_noise=False`` skips the stated-noise check (:meth:`check_frame`), for a
+        frame already accepted once (a journal replayed).
+        """
         if self.active is None or not self.awaiting_frame:
             raise InvalidValueError("closed loop: no segment is waiting for a camera frame")
         j = self.k + 1
-        if frame.segments_bent != j:
-            raise InvalidValueError(f"camera frame: expected the {j} joints of segments "
-                                    f"{j}..1, got {frame.segments_bent}")
+        self.check_frame(frame, noise=check_noise)
         t0 = time.perf_counter()
         self.frames.append((frame, len(self.group_units), len(self.unit_rolls)))
         x0 = self._warm_start()
@@ -379,7 +409,13 @@ class ClosedLoopController:
                             roll_sigma_rad=self.options.roll_sigma_rad, x0=x0,
                             joint_units=np.array(self.unit_joint))
         full = np.flatnonzero(self.group_full)
-        self._check_plausible(fit, full, j)
+        o = self.options
+        check_fit(fit, segment=j, max_fit_rms=o.max_fit_rms, max_scale_error=o.max_scale_error,
+                  scale_z=o.scale_z)
+        if full.size:
+            check_mean_bend(fit.group_bends_rad[full], np.array(self.group_counts)[full],
+                            segment=j, prior_mean_rad=self.prior_mean,
+                            bend_range=o.plausible_bend_range)
         self.fit = fit
         self.distal = fit.distal_mm
         self.posterior = theta_posterior(
@@ -429,28 +465,23 @@ class ClosedLoopController:
         self.reports.append(report)
         return report
 
-    def _check_plausible(self, fit: FitResult, full: np.ndarray, j: int) -> None:
-        """Refuse frames that cannot be of this wire (the loop must not act on them)."""
-        stop = ("; the job stops here with the wire held: check the wire, the jaws and the "
-                "camera, then shape a new wire with --restart")
-        if fit.rms_residual > self.options.max_fit_rms:
-            raise ImplausibleMeasurementError(
-                f"camera frame after segment {j}: it does not fit a wire of the planned "
-                f"segment lengths (residual {fit.rms_residual:.1f} x the camera noise; units "
-                f"mm? joints p_{j} first, tip last? lab axes as in docs/closed_loop.md?)"
-                + stop)
-        pinches = int(np.sum(np.array(self.group_counts)[full])) if full.size else 0
-        if pinches < 3:
+    def check_frame(self, frame: Measurement, *, noise: bool = True) -> None:
+        """Refuse a frame that cannot be the next one of this wire, before it is used.
+
+        The joint count must be that of the segments bent, and its stated noise plausible
+        (:func:`._plausible.check_frame_noise`). Changes nothing: a caller that journals
+        frames calls it first, so a refused frame is not journalled and can be retaken.
+        """
+        j = self.k + 1
+        if frame.segments_bent != j:
+            raise InvalidValueError(f"camera frame: expected the {j} joints of segments "
+                                    f"{j}..1, got {frame.segments_bent}")
+        if not noise:
             return
-        mean = float(np.sum(fit.group_bends_rad[full])) / pinches
-        low, high = self.options.plausible_bend_range
-        if not low * self.prior_mean <= mean <= high * self.prior_mean:
-            raise ImplausibleMeasurementError(
-                f"camera frames after segment {j}: the wire bent {math.degrees(mean):.2f} deg "
-                f"per pinch on average over {pinches} pinches, where the calibration says "
-                f"{math.degrees(self.prior_mean):.2f} deg (plausible: {low:g}-{high:g} x): "
-                "the wire slipped, the jaws did not close, or the camera does not see the "
-                "wire" + stop)
+        o = self.options
+        check_frame_noise(frame, camera_sigma_mm=o.camera_sigma_mm,
+                          sigma_range=o.camera_sigma_range,
+                          ceiling_mm=sigma_ceiling_mm(self.prior_mean, self.feeds))
 
     @property
     def trim_theta_rad(self) -> float:

@@ -15,6 +15,15 @@ Maximum a posteriori by Levenberg-Marquardt with forward-difference Jacobians (a
 handful of parameters and residuals: microseconds per evaluation, batched), warm
 started from the previous cycle's fit. The Gauss-Newton covariance of ``g`` is what
 the wire estimate uses as the measurement covariance.
+
+The fit also tests the camera's **scale**: the segment lengths are known (the stage
+fed them), so a camera whose mm are off (a mis-calibrated mm per pixel) sees a wire of
+the wrong length. With the measurement model ``meas = s * pred(x) + noise`` the score
+step at ``s = 1`` gives the scale error ``s - 1 = -(j' P r) / (j' P j)`` with standard
+deviation ``(j' P j)^(-1/2)``, where ``j = pred / sigma`` is the residuals' derivative in
+``s`` and ``P`` projects out what the bends and rolls can absorb (the columns of the
+fit's Jacobian): the generalised least-squares estimate of a common scale of every
+frame so far, to first order.
 """
 
 from __future__ import annotations
@@ -43,6 +52,8 @@ class FitResult:
         the bend point, then the j joints (a trim adds none), last row the tip
     rms_residual : float, RMS of the normalised camera residuals (1 = as expected)
     iterations : int
+    scale_error : float, estimated scale of the frames minus 1 (0.05: they read 5 % long)
+    scale_sd : float, its standard deviation (inf when the frames cannot tell)
     """
 
     group_bends_rad: np.ndarray
@@ -52,6 +63,8 @@ class FitResult:
     distal_mm: np.ndarray
     rms_residual: float
     iterations: int
+    scale_error: float = 0.0
+    scale_sd: float = float("inf")
 
 
 def _unit_bends(x_groups: np.ndarray, group_units: np.ndarray, n_groups: int,
@@ -126,6 +139,9 @@ def fit_bent_part(measurements: list[tuple[Measurement, int] | tuple[Measurement
         batch = np.repeat(xv[None], dim, axis=0) + _FD_STEP * np.eye(dim)
         return ((residuals(batch) - r0[None]) / _FD_STEP).T
 
+    measured = np.concatenate([m[0].points_mm.ravel() for m in frames]) if frames else np.zeros(0)
+    sigmas = np.concatenate([np.full(m[0].points_mm.size, m[0].sigma_mm) for m in frames]
+                            ) if frames else np.zeros(0)
     r = residuals(x[None])[0]
     cost = float(r @ r)
     lam = 1e-3
@@ -157,5 +173,21 @@ def fit_bent_part(measurements: list[tuple[Measurement, int] | tuple[Measurement
     distal = distal[:, _joint_rows(joints)]
     n_cam = r.size - j
     rms = float(np.sqrt(np.mean(r[:n_cam] ** 2))) if n_cam > 0 else 0.0
+    scale, scale_sd = _scale_test(r, jac, cov, n_cam, measured, sigmas)
     return FitResult(x[:n_g].copy(), rolls.copy(), bends, cov[:n_g, :n_g], distal[0], rms,
-                     iterations)
+                     iterations, scale, scale_sd)
+
+
+def _scale_test(r: np.ndarray, jac: np.ndarray, cov: np.ndarray, n_cam: int,
+                measured: np.ndarray, sigmas: np.ndarray) -> tuple[float, float]:
+    """Score estimate of a common scale error of the frames and its sd (module docstring)."""
+    if n_cam == 0:
+        return 0.0, float("inf")
+    # prediction per camera row: r = (pred - meas) / sigma
+    j_s = np.zeros(r.size)
+    j_s[:n_cam] = (r[:n_cam] * sigmas + measured) / sigmas
+    p_js = j_s - jac @ (cov @ (jac.T @ j_s))
+    info = float(j_s @ p_js)
+    if not info > 1e-12:
+        return 0.0, float("inf")
+    return float(-(p_js @ r) / info), float(1.0 / np.sqrt(info))

@@ -449,3 +449,121 @@ def test_trim_rolls_stay_on_the_grid_inside_the_window():
     step = 1.8 * DEG / 16 * 16 / 60 * 20
     assert np.allclose(np.round(rolls / step) * step, rolls)
     assert np.all(np.abs(rolls - 0.3) <= 90 * DEG + 1e-12)
+
+
+# ------------------------------------------------------------------ frames of another camera
+def test_scale_of_a_straight_wire_is_the_least_squares_ratio():
+    # a straight wire along lab z, frames after each of 3 segments of 2 mm: the bends
+    # cannot move a joint along z (first order), so the fitted scale is the least-squares
+    # ratio sum(z_meas z) / sum(z^2) with sd sigma / sqrt(sum z^2) (sum z^2 = 4 + 20 + 56)
+    feeds = np.full(3, 2.0)
+    frames = _lab_frames(np.zeros(3), np.zeros(0), np.zeros(0, dtype=int), feeds, 3)
+    for scale in (1.0, 1.05, 0.9):
+        meas = [(Measurement(j, scale * pts[1:], 0.05), g) for j, pts, g in frames]
+        fit = fit_bent_part(meas, np.arange(3), np.zeros(3), feeds, roll_sigma_rad=0.1)
+        assert fit.scale_error == pytest.approx(scale - 1.0, abs=1e-6)
+        assert fit.scale_sd == pytest.approx(0.05 / math.sqrt(80.0), rel=1e-4)
+
+
+def test_scale_error_is_calibrated_on_a_bent_wire():
+    rng = np.random.default_rng(3)
+    groups = np.array([0.12, 0.13, 0.11])
+    feeds = np.full(3, 2.0)
+    frames = _lab_frames(np.array([0.0, 0.5, -0.3]), groups, np.arange(3), feeds, 3)
+    z = []
+    for _ in range(150):
+        meas = [(simulate_measurement(pts, 0.05, "3d", rng), g) for _, pts, g in frames]
+        fit = fit_bent_part(meas, np.arange(3), np.array([0.0, 0.5, -0.3]), feeds,
+                            roll_sigma_rad=0.1)
+        z.append(fit.scale_error / fit.scale_sd)
+    assert abs(np.mean(z)) < 0.3 and np.std(z) == pytest.approx(1.0, abs=0.2)
+
+
+def _drive(ctrl, wire, frame_of, rng):
+    """Shape ``wire`` under ``ctrl`` with frames ``frame_of(lab_points, rng)``; returns
+    the segments whose pinches were applied before the loop stopped (or finished)."""
+    bent = []
+    while not ctrl.done:
+        cmd = ctrl.propose_segment()
+        wire.feed(cmd.feed_mm)
+        wire.roll_to(cmd.roll_rad)
+        for _ in range(cmd.count):
+            wire.pinch()
+        bent.append(cmd.segment)
+        ctrl.start_segment(cmd)
+        rep = ctrl.observe(frame_of(wire.lab_points(), rng))
+        while rep.wants_more:
+            if rep.extra_pinch:
+                wire.pinch()
+                ctrl.add_pinch()
+            else:
+                wire.trim(rep.trim_roll_rad, ctrl.options.trim_theta_rad / ctrl.prior_mean)
+                ctrl.add_trim(rep.trim_roll_rad)
+            rep = ctrl.observe(frame_of(wire.lab_points(), rng))
+        ctrl.finish_segment()
+    return bent
+
+
+def _scatter_wire(seed):
+    model = ExecutionModel("scatter", pinch_theta_sigma_rad=1.0 * DEG,
+                           roll_sigma_rad=3 * DEG)
+    return SimWire(model, 7.263 * DEG, WireDraws.draw(10, 5, np.random.default_rng(seed),
+                                                      trims=7))
+
+
+@pytest.mark.parametrize("mode", ["3d", "plane"])
+def test_a_camera_whose_scale_is_5_percent_off_stops_the_loop_by_the_third_bend(mode):
+    cmds = paper_shape("C")
+    cal = Calibration(6.89 * DEG, theta_std_rad=0.6 * DEG)
+    for seed in range(3):
+        def scaled(pts, rng):
+            m = simulate_measurement(pts, 0.05, mode, rng)
+            return Measurement(m.segments_bent, 1.05 * m.points_mm, 0.05, mode)
+
+        ctrl = ClosedLoopController(predict_shape(cmds, cal), cmds, cal,
+                                    HardwareLimits(max_pinches=4),
+                                    ClosedLoopOptions(trim_theta_rad=1.42 * DEG))
+        wire = _scatter_wire(seed)
+        with pytest.raises(ValueError, match=r"longer than its known segment lengths.* the "
+                                             r"camera's scale \(mm per pixel\) is off"):
+            _drive(ctrl, wire, scaled, np.random.default_rng(seed + 10))
+        assert ctrl.k <= 2 and wire.segment <= 2  # no bend after the third segment's
+        # the same wire and camera noise, correctly scaled: the loop finishes
+        ctrl = ClosedLoopController(predict_shape(cmds, cal), cmds, cal,
+                                    HardwareLimits(max_pinches=4),
+                                    ClosedLoopOptions(trim_theta_rad=1.42 * DEG))
+        bent = _drive(ctrl, _scatter_wire(seed),
+                      lambda pts, rng: simulate_measurement(pts, 0.05, mode, rng),
+                      np.random.default_rng(seed + 10))
+        assert bent == list(range(1, 11))
+
+
+@pytest.mark.parametrize(("camera_sigma", "stated", "message"), [
+    (None, 50.0, r"states sigma_mm = 50 mm, more than one full pinch moves a joint of this "
+                 r"wire \(0.241 mm\)"),  # 6.89 deg x the mean feed of 2 mm
+    (0.05, 50.0, r"states sigma_mm = 50 mm, outside the plausible 0.01-0.25 mm"),
+    (0.05, 0.005, r"states sigma_mm = 0.005 mm, outside the plausible 0.01-0.25 mm"),
+])
+def test_a_frame_stating_an_implausible_noise_is_refused_before_it_is_used(
+        camera_sigma, stated, message):
+    cmds = paper_shape("C")
+    cal = Calibration(6.89 * DEG, theta_std_rad=0.6 * DEG)
+    ctrl = ClosedLoopController(predict_shape(cmds, cal), cmds, cal,
+                                HardwareLimits(max_pinches=4),
+                                ClosedLoopOptions(camera_sigma_mm=camera_sigma))
+    wire = _scatter_wire(0)
+    cmd = ctrl.propose_segment()
+    wire.feed(cmd.feed_mm)
+    wire.roll_to(cmd.roll_rad)
+    for _ in range(cmd.count):
+        wire.pinch()
+    ctrl.start_segment(cmd)
+    rng = np.random.default_rng(1)
+    frame = simulate_measurement(wire.lab_points(), 0.05, "3d", rng)
+    bad = Measurement(frame.segments_bent, frame.points_mm, stated)
+    with pytest.raises(ValueError, match=message):
+        ctrl.observe(bad)
+    # nothing of it was used: the frame retaken with its true noise is accepted
+    assert ctrl.frames == [] and ctrl.awaiting_frame
+    rep = ctrl.observe(frame)
+    assert rep.segment == 1 and len(ctrl.frames) == 1

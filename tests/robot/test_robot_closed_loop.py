@@ -200,3 +200,70 @@ def test_virtual_camera_answers_a_malformed_request_with_a_clean_error(tmp_path,
     assert meas.points_mm == pytest.approx(_StraightWire.wire.state.points[1:], abs=1e-6)
     body = json.loads((tmp_path / "frame-0000.json").read_text())
     assert body["frame"] == 0 and "error" in body
+
+
+def test_frames_stating_an_implausible_noise_stop_the_job_before_the_next_bend(build, tmp_path):
+    # the virtual robot's camera states sigma_mm 50 (firmware-sim --camera-sigma 50): the
+    # host (its camera 0.05 mm) refuses the first frame, bends nothing more, journals
+    # nothing of it; the same command with a camera that states its true noise continues
+    import threading
+
+    from plancore.closed_loop import ImplausibleMeasurementError
+    from robot._camera import serve_folder_camera
+
+    prog = build.program(plancore.paper_shape("C"))
+    bench, hw, clock = _bench(prog.profile, FaultSpec(), seed=1)
+    journal = tmp_path / "plan.json.journal"
+    folder = tmp_path / "camera"
+
+    def run_with(sigma, seed):
+        stop = threading.Event()
+        t = threading.Thread(target=serve_folder_camera, args=(folder, hw),
+                             kwargs={"sigma_mm": sigma, "stop": stop,
+                                     "rng": np.random.default_rng(4)}, daemon=True)
+        t.start()
+        try:
+            return send_closed_loop(prog, _target(prog), FolderCamera(folder, timeout_s=10),
+                                    bench.open_port, journal, clock=clock,
+                                    rng=np.random.default_rng(seed))  # a new session id
+        finally:
+            stop.set()
+            t.join(5)
+
+    with pytest.raises(ImplausibleMeasurementError,
+                       match=r"states sigma_mm = 50 mm, outside the plausible 0.01-0.25 mm"):
+        run_with(50.0, 0)
+    assert {p.step_id.segment for p in hw.pinches} == {1}  # no bend after segment 1's
+    cl = tmp_path / "plan.json.journal.closed-loop.jsonl"
+    assert "frame" not in [json.loads(x)["kind"] for x in cl.read_text().splitlines()]
+    (folder / "frame-0000.json").unlink()  # the user deletes the refused frame
+    report, job = run_with(0.05, 1)
+    assert report.completed and len(job.ctrl.reports) >= 10
+
+
+class _ScaledCamera:
+    """A mis-calibrated camera: the virtual robot's frames, every coordinate x 1.05."""
+
+    def __init__(self, hw, scale):
+        self.inner, self.scale, self.sigma_mm = VirtualCamera(hw, 0.05, "3d",
+                                                              np.random.default_rng(5)), scale, 0.05
+
+    def measure(self, segments_bent, frame):
+        from plancore.closed_loop import Measurement
+
+        m = self.inner.measure(segments_bent, frame)
+        return Measurement(m.segments_bent, self.scale * m.points_mm, m.sigma_mm, m.mode)
+
+
+def test_a_camera_reading_5_percent_long_stops_the_job_by_the_third_bend(build, tmp_path):
+    from plancore.closed_loop import ImplausibleMeasurementError
+
+    prog = build.program(plancore.paper_shape("S"))
+    bench, hw, clock = _bench(prog.profile, FaultSpec(), seed=2)
+    with pytest.raises(ImplausibleMeasurementError,
+                       match=r"camera frames up to segment [23]: they read the wire "
+                             r"[3-7]\.\d \+/- \d\.\d % longer"):
+        send_closed_loop(prog, _target(prog), _ScaledCamera(hw, 1.05), bench.open_port,
+                         tmp_path / "plan.json.journal", clock=clock,
+                         rng=np.random.default_rng(0))
+    assert max(p.step_id.segment for p in hw.pinches) <= 3
