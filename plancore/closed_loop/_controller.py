@@ -38,6 +38,7 @@ import numpy as np
 from .._errors import InvalidValueError, check_finite_scalar, check_int
 from ..types import Calibration, CommandSequence, HardwareLimits
 from ._chain import compose
+from ._gate import GateResult, Option, gate, sigma_points
 from ._measurement import Measurement
 from ._plausible import (
     ImplausibleMeasurementError,
@@ -49,7 +50,7 @@ from ._plausible import (
 from ._posterior import SpreadPrior, WirePosterior, theta_posterior
 from ._replan import ReplanResult, pinch_once, replan_remaining
 from ._shapefit import FitResult, fit_bent_part
-from ._trim import best_trim, trim_rolls
+from ._trim import TrimChoice, best_trim_choice, trim_rolls
 
 __all__ = ["ClosedLoopController", "ClosedLoopOptions", "CycleReport",
            "ImplausibleMeasurementError", "SegmentCommand"]
@@ -92,6 +93,13 @@ class ClosedLoopOptions:
         (at least 3), as a share of the calibrated bend per pinch, outside which the
         wire cannot be doing what the pinches do (slipping, open jaws, a camera that does
         not see the wire)
+    act_z : float, the no-harm gate (:mod:`._gate`): an action (re-plan, corrective pinch,
+        trim) other than going on as planned is taken only when its expected gain exceeds
+        ``act_z`` standard deviations of that gain under the fit's and the estimate's
+        uncertainty; 0 = always take the best-looking one (no gate)
+    deficit_only : a re-plan or a corrective pinch must also gain that much in the
+        deterministic part of the expected error (what the frames show), not only in
+        the future noise the loop assumes
     camera_sigma_mm : float or None, mm, the noise the camera is known to have (the
         host's ``--camera-sigma``); a frame stating a noise outside ``camera_sigma_range``
         times it is refused. None: only the wire's own ceiling applies (:mod:`._plausible`)
@@ -115,6 +123,8 @@ class ClosedLoopOptions:
     max_fit_rms: float = 6.0
     plausible_bend_range: tuple[float, float] = (0.25, 4.0)
     trim_window_rad: float = math.radians(90.0)
+    act_z: float = 1.0
+    deficit_only: bool = True
     camera_sigma_mm: float | None = None
     camera_sigma_range: tuple[float, float] = (0.2, 5.0)
     max_scale_error: float = 0.02
@@ -139,6 +149,7 @@ class ClosedLoopOptions:
         if not 0 < low <= 1 <= high:
             raise InvalidValueError(f"camera_sigma_range = {self.camera_sigma_range!r}: "
                                     "expected (low, high) with 0 < low <= 1 <= high")
+        check_finite_scalar("act_z", self.act_z, low=0)
         check_finite_scalar("max_scale_error", self.max_scale_error, low=0, low_open=True)
         check_finite_scalar("scale_z", self.scale_z, low=0, low_open=True)
 
@@ -157,7 +168,8 @@ class ClosedLoopOptions:
                 "plausible_bend_range": list(self.plausible_bend_range),
                 "camera_sigma_mm": self.camera_sigma_mm,
                 "camera_sigma_range": list(self.camera_sigma_range),
-                "max_scale_error": self.max_scale_error, "scale_z": self.scale_z}
+                "max_scale_error": self.max_scale_error, "scale_z": self.scale_z,
+                "act_z": self.act_z, "deficit_only": self.deficit_only}
 
 
 @dataclass(frozen=True)
@@ -197,6 +209,10 @@ class CycleReport:
     expected_rms_mm : float, mm, with the future noise (sqrt of expected mean square)
     replan_time_s, fit_time_s : float, s, wall time
     replan_cpu_s : float, s, process CPU time of the re-plan (load-independent)
+    held : bool, the no-harm gate held the loop to the plan: the best-looking action
+        (``best``) gains ``gain_mm2`` within ``act_z`` x ``gain_sd_mm2`` (the noise)
+    best : str, the best-looking option: finish, replan, pinch or trim
+    gain_mm2, gain_sd_mm2 : float, mm^2, its expected gain over going on as planned, sd
     """
 
     segment: int
@@ -215,6 +231,10 @@ class CycleReport:
     trim_roll_rad: float | None = None
     trims_on_segment: int = 0
     from_below: bool = False
+    held: bool = False
+    best: str = "finish"
+    gain_mm2: float = 0.0
+    gain_sd_mm2: float = 0.0
 
     @property
     def wants_more(self) -> bool:
@@ -234,6 +254,8 @@ class CycleReport:
                     "counts": list(self.remaining.counts)},
                 "predicted_rms_mm": self.predicted_rms_mm,
                 "expected_rms_mm": self.expected_rms_mm,
+                "held": self.held, "best": self.best, "gain_mm2": self.gain_mm2,
+                "gain_sd_mm2": self.gain_sd_mm2,
                 "replan_ms": 1e3 * self.replan_time_s, "replan_cpu_ms": 1e3 * self.replan_cpu_s,
                 "fit_ms": 1e3 * self.fit_time_s}
 
@@ -425,23 +447,12 @@ class ClosedLoopController:
         t_fit = time.perf_counter() - t0
         self.awaiting_frame = False
         t1, c1 = time.perf_counter(), time.process_time()
-        plan_a = self._replan(fit.distal_mm)
-        best = plan_a.expected_mm2
-        extra, trim_roll = False, None
-        main_roll = float(fit.rolls_rad[self.active_unit])
-        if self._may_add_pinch(fit):
-            distal_b = pinch_once(fit.distal_mm, main_roll, self.theta_rad)
-            plan_b = self._replan(distal_b)
-            var_b = self._extra_pinch_variance(plan_b, fit.distal_mm, main_roll)
-            if plan_b.expected_mm2 + var_b < best:
-                extra, best = True, plan_b.expected_mm2 + var_b
-        if self._may_trim():
-            held = self._replan(fit.distal_mm, evaluate_only=True)
-            roll, cost = self._best_trim(fit.distal_mm, self.bend_direction_rad(),
-                                         (plan_a, held))
-            if cost < best:
-                extra, trim_roll, best = False, roll, cost
-        if not (extra or trim_roll is not None):
+        decision = self._decide(fit)
+        chosen = decision.chosen
+        extra = chosen.name == "pinch"
+        trim_roll = chosen.pre[0][0] if chosen.name == "trim" else None
+        plan_a = chosen.plan
+        if chosen.name in ("replan", "finish"):
             self.rolls[j:] = plan_a.rolls_rad
             self.counts[j:] = plan_a.counts
         t_replan, c_replan = time.perf_counter() - t1, time.process_time() - c1
@@ -461,9 +472,74 @@ class ClosedLoopController:
             predicted_rms_mm=math.sqrt(plan_a.cost_mm2 / npts),
             expected_rms_mm=math.sqrt(plan_a.expected_mm2 / npts),
             replan_time_s=t_replan, fit_time_s=t_fit, replan_cpu_s=c_replan,
-            trim_roll_rad=trim_roll)
+            trim_roll_rad=trim_roll, held=decision.held, best=decision.best.name,
+            gain_mm2=decision.gain_mm2, gain_sd_mm2=decision.gain_sd_mm2)
         self.reports.append(report)
         return report
+
+    def _decide(self, fit: FitResult) -> GateResult:
+        """Score the ways to go on from this frame; the no-harm gate picks one (:mod:`._gate`).
+
+        The baseline goes on as planned: finish the segment and keep the plan in force;
+        on a segment approached from below, before its first trim, the full pinch the
+        plan had there. Re-plan, corrective pinch and trims are the actions.
+        """
+        distal = fit.distal_mm
+        main_roll = float(fit.rolls_rad[self.active_unit])
+        held = self._replan(distal, evaluate_only=True)
+        plan_a = self._replan(distal)
+        sig2 = max(self.posterior.sigma_mean_rad ** 2, 1e-300)
+        finish = Option("finish", (), held, held.expected_mm2, held.cost_mm2,
+                        spread_coef_mm2=self._spread_coef(held, distal))
+        options = [finish, Option("replan", (), plan_a, plan_a.expected_mm2, plan_a.cost_mm2,
+                                  deficit_only=self.options.deficit_only,
+                                  spread_coef_mm2=self._spread_coef(plan_a, distal))]
+        baseline = finish
+        as_planned = (self.from_below and self.trims_on_active == 0
+                      and self.extra_on_active == 0
+                      and self.counts[self.k] < self.limits.max_pinches)
+        if as_planned or self._may_add_pinch(fit):
+            distal_b = pinch_once(distal, main_roll, self.theta_rad)
+            plans_b = []
+            if as_planned:  # the pinch the plan has here, the plan in force after it
+                plans_b.append((self._replan(distal_b, evaluate_only=True), True))
+            if self._may_add_pinch(fit):
+                plans_b.append((self._replan(distal_b), False))
+            for plan_b, is_baseline in plans_b:
+                var_b = self._extra_pinch_variance(plan_b, distal, main_roll)
+                option = Option(
+                    "pinch", ((None, 1.0),), plan_b, plan_b.expected_mm2 + var_b,
+                    plan_b.cost_mm2, deficit_only=self.options.deficit_only and not is_baseline,
+                    spread_coef_mm2=self._spread_coef(plan_b, distal_b) + var_b / sig2)
+                options.append(option)
+                if is_baseline:
+                    baseline = option
+        if self._may_trim():
+            plans = (plan_a, held)
+            c = self._best_trim(distal, self.bend_direction_rad(), plans)
+            share = self.options.trim_theta_rad / self.prior_mean
+            plan_t = plans[c.plan]
+            options.append(Option("trim", ((c.roll_rad, c.count * share),), plan_t,
+                                  c.expected_mm2, c.expected_mm2 - c.trim_variance_mm2
+                                  - plan_t.variance_mm2,
+                                  spread_coef_mm2=self._spread_coef(plan_t, distal)
+                                  + c.bend_variance_mm2 / sig2))
+        z = self.options.act_z
+        if z > 0 and min(options, key=lambda op: op.expected_mm2) is not baseline:
+            cov = fit.param_cov
+            params = np.concatenate([fit.group_bends_rad, fit.rolls_rad])
+            distals, thetas, xs = sigma_points(
+                params, cov, np.array(self.group_units), np.array(self.unit_feeds),
+                np.array(self.unit_joint), self.theta_rad, self.posterior.theta_sd_rad)
+            active = xs[:, fit.group_bends_rad.size + self.active_unit]
+        else:
+            distals = thetas = active = np.zeros(0)
+        w, grid = self.posterior.weights, self.posterior.grid_rad
+        spread2_sd = math.sqrt(max(float(np.sum(w * grid ** 4) - np.sum(w * grid ** 2) ** 2),
+                                   0.0))
+        return gate(options, baseline, z=z, target_mm=self.target,
+                    feeds_mm=self.feeds[self.k + 1:], distals_mm=distals, thetas_rad=thetas,
+                    active_rolls_rad=active, spread2_sd_rad2=spread2_sd)
 
     def check_frame(self, frame: Measurement, *, noise: bool = True) -> None:
         """Refuse a frame that cannot be the next one of this wire, before it is used.
@@ -529,10 +605,10 @@ class ClosedLoopController:
         return float(math.atan2(v[1], v[0]))
 
     def _best_trim(self, distal: np.ndarray, reference_roll: float,
-                   plans: Sequence[ReplanResult]) -> tuple[float, float]:
-        """Best next trim roll and its expected squared error (:func:`._trim.best_trim`)."""
+                   plans: Sequence[ReplanResult]) -> TrimChoice:
+        """Best next trims and their expected squared error (:func:`._trim.best_trim_choice`)."""
         theta_t = self.trim_theta_rad
-        return best_trim(
+        return best_trim_choice(
             self.target, distal, self.feeds[self.k + 1:], plans, theta_rad=self.theta_rad,
             trim_theta_rad=theta_t,
             trim_sigma_rad=self.posterior.sigma_mean_rad * theta_t / max(self.theta_rad, 1e-9),
@@ -541,21 +617,33 @@ class ClosedLoopController:
             rolls_rad=trim_rolls(reference_roll, self.options.trim_window_rad,
                                  self.limits.roll_step_rad))
 
-    def _replan(self, distal: np.ndarray, *, evaluate_only: bool = False) -> ReplanResult:
-        """Re-plan the segments still to bend (``evaluate_only``: score the plan in force)."""
+    def _replan(self, distal: np.ndarray, *, evaluate_only: bool = False,
+                plan: ReplanResult | None = None, spread: bool = True) -> ReplanResult:
+        """Re-plan the segments still to bend (``evaluate_only``: score the plan in force,
+        or ``plan``; ``spread=False``: without the pinch spread's variance)."""
         j = self.k + 1
         w = math.sqrt(self.options.variance_weight)
         last = self.options.terminal_variance and self.options.variance_weight == 0
         if last:
             w = 1.0
+        rolls, counts = ((self.rolls[j:], self.counts[j:]) if plan is None
+                         else (plan.rolls_rad, plan.counts))
         return replan_remaining(
-            self.target, distal, self.feeds[j:], self.rolls[j:], self.counts[j:],
+            self.target, distal, self.feeds[j:], rolls, counts,
             theta_rad=self.theta_rad, max_pinches=self.limits.max_pinches,
-            sigma_p_rad=w * self.posterior.sigma_mean_rad,
+            sigma_p_rad=w * self.posterior.sigma_mean_rad if spread else 0.0,
             sigma_r_rad=w * self.options.roll_sigma_rad,
             roll_step_rad=self.limits.roll_step_rad,
             lm_iterations=0 if evaluate_only else self.options.lm_iterations,
             max_rounds=0 if evaluate_only else self.options.count_rounds, last_only=last)
+
+    def _spread_coef(self, plan: ReplanResult, distal: np.ndarray) -> float:
+        """The part of ``plan``'s variance per unit sigma_p^2 (mm^2 / rad^2)."""
+        sig = self.posterior.sigma_mean_rad
+        if sig <= 0 or plan.variance_mm2 <= 0:
+            return 0.0
+        rest = self._replan(distal, evaluate_only=True, plan=plan, spread=False)
+        return max(plan.variance_mm2 - rest.variance_mm2, 0.0) / (sig * sig)
 
     def _extra_pinch_variance(self, plan: ReplanResult, distal: np.ndarray,
                               roll: float) -> float:

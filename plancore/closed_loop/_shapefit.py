@@ -54,6 +54,8 @@ class FitResult:
     iterations : int
     scale_error : float, estimated scale of the frames minus 1 (0.05: they read 5 % long)
     scale_sd : float, its standard deviation (inf when the frames cannot tell)
+    param_cov : (G+u, G+u) float, covariance of all fitted parameters (group bends, then
+        unit rolls; rad^2), or None
     """
 
     group_bends_rad: np.ndarray
@@ -65,6 +67,7 @@ class FitResult:
     iterations: int
     scale_error: float = 0.0
     scale_sd: float = float("inf")
+    param_cov: np.ndarray | None = None
 
 
 def _unit_bends(x_groups: np.ndarray, group_units: np.ndarray, n_groups: int,
@@ -169,13 +172,28 @@ def fit_bent_part(measurements: list[tuple[Measurement, int] | tuple[Measurement
     cov = np.linalg.pinv(a + 1e-12 * np.eye(dim))
     rolls = x[n_g:]
     bends = _unit_bends(x[None, :n_g], gseg, n_g, j)[0]
-    distal, _ = chain_with_orientation(rolls[None], bends[None], feeds[:j])
-    distal = distal[:, _joint_rows(joints)]
+    distal = distal_from_params(x[None], gseg, feeds[:j], joints)
     n_cam = r.size - j
     rms = float(np.sqrt(np.mean(r[:n_cam] ** 2))) if n_cam > 0 else 0.0
     scale, scale_sd = _scale_test(r, jac, cov, n_cam, measured, sigmas)
     return FitResult(x[:n_g].copy(), rolls.copy(), bends, cov[:n_g, :n_g], distal[0], rms,
-                     iterations, scale, scale_sd)
+                     iterations, scale, scale_sd, cov)
+
+
+def distal_from_params(params: np.ndarray, group_units: np.ndarray, feeds_mm: np.ndarray,
+                       joint_units: np.ndarray) -> np.ndarray:
+    """The bent part for B parameter vectors (group bends, then unit rolls; rad).
+
+    Returns (B, j+1, 3) float, mm: row 0 the bend point, then the joints, tip last, in
+    the straight wire's frame (:attr:`FitResult.distal_mm` for each row of ``params``).
+    """
+    gseg = np.asarray(group_units, dtype=int)
+    n_g = gseg.size
+    x = np.atleast_2d(np.asarray(params, dtype=float))
+    u = x.shape[1] - n_g
+    bends = _unit_bends(x[:, :n_g], gseg, n_g, u)
+    pts, _ = chain_with_orientation(x[:, n_g:], bends, np.asarray(feeds_mm, dtype=float)[:u])
+    return pts[:, _joint_rows(np.asarray(joint_units, dtype=bool))]
 
 
 def _scale_test(r: np.ndarray, jac: np.ndarray, cov: np.ndarray, n_cam: int,

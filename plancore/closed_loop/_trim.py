@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,11 +34,45 @@ def trim_rolls(reference_rad: float, window_rad: float, roll_step_rad: float) ->
     return rolls
 
 
+@dataclass(frozen=True)
+class TrimChoice:
+    """The best trims found: ``count`` trims at ``roll_rad``, then ``plans[plan]``.
+
+    Attributes
+    ----------
+    roll_rad : float, rad
+    count : int, trims at that roll the look-ahead expects (the robot applies one)
+    plan : int, index of the plan the remaining segments keep
+    expected_mm2 : float, mm^2, the expected squared error (deterministic + variances)
+    trim_variance_mm2 : float, mm^2, the trims' own part of it
+    bend_variance_mm2 : float, mm^2, the part of that from the trims' bend scatter
+    """
+
+    roll_rad: float
+    count: int
+    plan: int
+    expected_mm2: float
+    trim_variance_mm2: float
+    bend_variance_mm2: float = 0.0
+
+
 def best_trim(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.ndarray,
               plans: Sequence[ReplanResult], *, theta_rad: float, trim_theta_rad: float,
               trim_sigma_rad: float, roll_sigma_rad: float, trims_left: int,
               rolls_rad: np.ndarray) -> tuple[float, float]:
-    """The best next trim roll and the expected squared error it leads to.
+    """The best next trim roll and its expected squared error (:func:`best_trim_choice`)."""
+    c = best_trim_choice(target_mm, distal_mm, feeds_mm, plans, theta_rad=theta_rad,
+                         trim_theta_rad=trim_theta_rad, trim_sigma_rad=trim_sigma_rad,
+                         roll_sigma_rad=roll_sigma_rad, trims_left=trims_left,
+                         rolls_rad=rolls_rad)
+    return c.roll_rad, c.expected_mm2
+
+
+def best_trim_choice(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.ndarray,
+                     plans: Sequence[ReplanResult], *, theta_rad: float,
+                     trim_theta_rad: float, trim_sigma_rad: float, roll_sigma_rad: float,
+                     trims_left: int, rolls_rad: np.ndarray) -> TrimChoice:
+    """The best next trims and the expected squared error they lead to.
 
     Parameters
     ----------
@@ -54,10 +89,10 @@ def best_trim(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.ndarray
 
     Returns
     -------
-    roll_rad : float, rad, the roll of the next trim
-    expected_mm2 : float, mm^2, expected sum over the joints of the squared error after
-        the best number of trims at that roll: the error, each trim's variance (bend and
-        roll scatter, independent from trim to trim) and the plan's future variance
+    TrimChoice: the roll of the next trim, and the expected sum over the joints of the
+    squared error after the best number of trims at that roll: the error, each trim's
+    variance (bend and roll scatter, independent from trim to trim) and the plan's
+    future variance
     """
     m = np.arange(1, int(trims_left) + 1)
     grid_r = np.repeat(np.asarray(rolls_rad, dtype=float), m.size)
@@ -68,8 +103,8 @@ def best_trim(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.ndarray
     d_roll = pinch_batch(distal_mm, grid_r + h, grid_m * trim_theta_rad)
     b = grid_r.size
     target = np.asarray(target_mm, dtype=float)[None, 1:]
-    best_roll, best = (float(grid_r[0]) if b else 0.0), math.inf
-    for plan in plans:
+    best = TrimChoice(float(grid_r[0]) if b else 0.0, 1, 0, math.inf, 0.0, 0.0)
+    for k, plan in enumerate(plans):
         pr = np.repeat(plan.rolls_rad[None], b, axis=0)
         pb = np.repeat((plan.counts * theta_rad)[None], b, axis=0)
         p0 = compose(pr, pb, feeds_mm, cand)[:, 1:]
@@ -78,10 +113,12 @@ def best_trim(target_mm: np.ndarray, distal_mm: np.ndarray, feeds_mm: np.ndarray
         err = np.sum((p0 - target) ** 2, axis=(1, 2))
         # m independent trims: m times one trim's bend variance; along the roll one
         # trim's derivative is 1/m of the m-trim bend's, so m (1/m)^2 = 1/m
-        var = (grid_m * trim_sigma_rad ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
-               + roll_sigma_rad ** 2 / grid_m * np.sum(((pp - p0) / h) ** 2, axis=(1, 2)))
+        var_bend = grid_m * trim_sigma_rad ** 2 * np.sum(((pt - p0) / h) ** 2, axis=(1, 2))
+        var = var_bend + roll_sigma_rad ** 2 / grid_m * np.sum(((pp - p0) / h) ** 2,
+                                                                axis=(1, 2))
         total = err + var + (plan.expected_mm2 - plan.cost_mm2)
         i = int(np.argmin(total))
-        if total[i] < best:
-            best_roll, best = float(grid_r[i]), float(total[i])
-    return best_roll, best
+        if total[i] < best.expected_mm2:
+            best = TrimChoice(float(grid_r[i]), int(grid_m[i]), k, float(total[i]),
+                              float(var[i]), float(var_bend[i]))
+    return best

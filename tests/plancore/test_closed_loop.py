@@ -567,3 +567,30 @@ def test_a_frame_stating_an_implausible_noise_is_refused_before_it_is_used(
     assert ctrl.frames == [] and ctrl.awaiting_frame
     rep = ctrl.observe(frame)
     assert rep.segment == 1 and len(ctrl.frames) == 1
+
+
+# ------------------------------------------------------------------ no-harm gate -
+def _rms_3d(shape, target):
+    return float(np.sqrt(np.mean(np.sum((shape[1:] - target[1:]) ** 2, axis=1))))
+
+
+@pytest.mark.parametrize(("shape", "target_scale"), [
+    ("C", 1.0), ("S", 1.0), ("Angled", 1.0), ("Hook", 1.0), ("C", 1.04), ("Hook", 1.04)])
+def test_on_an_exact_wire_the_closed_loop_is_no_worse_than_open_loop(shape, target_scale):
+    # no execution error at all: the open loop gives the plan's own error (0 for a target
+    # the plan reaches, > 0 for the shape at a 4 % larger bend per pinch); the camera's
+    # 0.05 mm noise alone must not make the loop act so that the tip ends worse (before
+    # the gate it ended 0.03-0.09 mm worse, RMS)
+    theta = 6.89 * DEG
+    cmds = paper_shape(shape)
+    cal = Calibration(theta, theta_std_rad=0.6 * DEG)
+    target = predict_shape(cmds, Calibration(target_scale * theta))
+    for seed in range(2):
+        rng = np.random.default_rng(seed)
+        draws = WireDraws.draw(10, 5, rng, trims=7)
+        model = ExecutionModel("exact")
+        open_rms = _rms_3d(execute_open_loop(SimWire(model, theta, draws), cmds), target)
+        ctrl = ClosedLoopController(target, cmds, cal, HardwareLimits(max_pinches=4),
+                                    ClosedLoopOptions(trim_theta_rad=1.42 * DEG))
+        closed = run_closed_loop(SimWire(model, theta, draws), ctrl, 0.05, "3d", rng)
+        assert _rms_3d(closed, target) <= open_rms + 0.005, (seed, open_rms)

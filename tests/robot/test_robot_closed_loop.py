@@ -59,7 +59,9 @@ def test_closed_loop_job_survives_cuts_and_a_host_crash(build, tmp_path):
             report, job = send_closed_loop(prog, _target(prog), camera, bench.open_port,
                                            journal, clock=clock,
                                            timeouts=LinkTimeouts(window=2),
-                                           options=ClosedLoopOptions(),
+                                           # no gate: every trim the loop wants is made,
+                                           # this test is about trims through the cuts
+                                           options=ClosedLoopOptions(act_z=0.0),
                                            rng=np.random.default_rng(runs))
             break
         except (HostCrashError, LinkError):

@@ -172,14 +172,15 @@ def run(args: argparse.Namespace) -> int:
 
             from robot._camera import default_sim_folder, serve_folder_camera
 
-            cam_dir = default_sim_folder(f"{host}:{port}")
             cam_stop = threading.Event()
-            threading.Thread(target=serve_folder_camera, args=(cam_dir, hw),
-                             kwargs={"sigma_mm": args.camera_sigma, "stop": cam_stop,
-                                     "rng": np.random.default_rng(seeds[2].spawn(1)[0])},
-                             daemon=True).start()
 
             def ready(url: str) -> None:
+                # the camera's folder is named after the port really bound (--listen HOST:0)
+                cam_dir = default_sim_folder(url.removeprefix("socket://"))
+                threading.Thread(target=serve_folder_camera, args=(cam_dir, hw),
+                                 kwargs={"sigma_mm": args.camera_sigma, "stop": cam_stop,
+                                         "rng": np.random.default_rng(seeds[2].spawn(1)[0])},
+                                 daemon=True).start()
                 print(f"virtual robot listening on {url} (boot id {fw.boot_id}, {auth}); "
                       f"its camera answers in {cam_dir}", flush=True)
 
