@@ -10,9 +10,13 @@ Two models of what goes wrong in open-loop execution (Table I cannot tell them a
   motor by half the wire's backlash against the direction of the last move, so the
   roll error jumps by the whole backlash at every reversal, plus a small random error.
 
-A trim (a pinch at a light level, ``ratio`` of a full one) bends by ``ratio`` times the
-wire's bend per pinch with ``ratio`` times its scatter (scatter proportional to the
-bend), after a roll with an error of its own.
+A trim (a pinch at a light level the controller calibrated at ``ratio`` of a full one)
+has a model of its own here, separate from what the controller assumes: it bends by
+``trim_level_factor x ratio`` times the wire's bend per pinch (1 = as calibrated), with
+a scatter of ``trim_scatter_share`` times a full pinch's (None, the default: ``ratio``,
+scatter proportional to the bend, which is what the controller assumes) and an absolute
+``trim_sigma_rad`` on top (in quadrature), cut at zero (a pinch does not unbend), after
+a roll with an error of its own.
 
 A :class:`SimWire` draws all its randomness up front (per wire, per pinch slot, per
 roll, per trim) so that open and closed loop executed on the same draws are paired: the same
@@ -44,6 +48,11 @@ class ExecutionModel:
     roll_sigma_rad : sd of the random error of each nozzle roll
     feed_sigma_mm : sd of each feed
     backlash_mean_rad, backlash_sd_rad : the wire's nozzle backlash (|N(mean, sd)|)
+    trim_level_factor : a trim's true bend over its calibrated one (the controller's)
+    trim_scatter_share : a trim's bend scatter as a share of a full pinch's
+        (``pinch_theta_sigma_rad``); None = the trim's calibrated share of a full pinch
+        (scatter proportional to the bend)
+    trim_sigma_rad : absolute bend scatter of a trim, rad, added in quadrature
     """
 
     name: str
@@ -53,16 +62,27 @@ class ExecutionModel:
     feed_sigma_mm: float = 0.0
     backlash_mean_rad: float = 0.0
     backlash_sd_rad: float = 0.0
+    trim_level_factor: float = 1.0
+    trim_scatter_share: float | None = None
+    trim_sigma_rad: float = 0.0
 
     def __post_init__(self) -> None:
         for k in ("wire_theta_sigma_rad", "pinch_theta_sigma_rad", "roll_sigma_rad",
-                  "feed_sigma_mm", "backlash_mean_rad", "backlash_sd_rad"):
+                  "feed_sigma_mm", "backlash_mean_rad", "backlash_sd_rad",
+                  "trim_level_factor", "trim_sigma_rad"):
             check_finite_scalar(f"model.{k}", getattr(self, k), low=0)
+        if self.trim_scatter_share is not None:
+            check_finite_scalar("model.trim_scatter_share", self.trim_scatter_share, low=0)
+
+    def trim_bend_sd_rad(self, ratio: float) -> float:
+        """A trim's bend scatter, rad, for a level calibrated at ``ratio`` of a full pinch."""
+        share = ratio if self.trim_scatter_share is None else self.trim_scatter_share
+        return math.hypot(share * self.pinch_theta_sigma_rad, self.trim_sigma_rad)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d.update({k.replace("_rad", "_deg"): math.degrees(v) for k, v in asdict(self).items()
-                  if k.endswith("_rad")})
+                  if k.endswith("_rad") and v is not None})
         return d
 
 
@@ -131,13 +151,17 @@ class SimWire:
         self.state.roll_to(actual)
 
     def trim(self, commanded_roll_rad: float, ratio: float) -> None:
-        """Roll to ``commanded_roll_rad`` and pinch once at the light level (``ratio``)."""
+        """Roll to ``commanded_roll_rad`` and pinch once at the light level calibrated at
+        ``ratio`` of a full pinch (its true bend and scatter: the model's trim model)."""
         t = self.trim_slot
         if self.draws.trim_pinch is None or t >= self.draws.trim_pinch.shape[1]:
             raise InvalidValueError("sim wire: more trims on a segment than drawn")
         self.roll_to(commanded_roll_rad, float(self.draws.trim_roll[self.segment, t]))
-        theta = ratio * (self.theta_rad + self.model.pinch_theta_sigma_rad
-                         * self.draws.trim_pinch[self.segment, t])
+        m = self.model
+        # a pinch cannot unbend the wire: a trim whose scatter is as large as its bend
+        # (a share of a full pinch's) is cut at zero
+        theta = max(m.trim_level_factor * ratio * self.theta_rad
+                    + m.trim_bend_sd_rad(ratio) * self.draws.trim_pinch[self.segment, t], 0.0)
         self.trim_slot += 1
         self.pinches += 1
         self.state.pinch(theta)

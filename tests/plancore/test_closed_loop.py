@@ -594,3 +594,29 @@ def test_on_an_exact_wire_the_closed_loop_is_no_worse_than_open_loop(shape, targ
                                     ClosedLoopOptions(trim_theta_rad=1.42 * DEG))
         closed = run_closed_loop(SimWire(model, theta, draws), ctrl, 0.05, "3d", rng)
         assert _rms_3d(closed, target) <= open_rms + 0.005, (seed, open_rms)
+
+
+def test_the_simulated_trim_has_a_model_of_its_own():
+    # a trim calibrated at 0.2 of a full pinch, on a wire of 7.26 deg per pinch with 2 deg
+    # pinch scatter; the simulator's trim bends 1.2 x its calibrated bend with 0.25 of a
+    # full pinch's scatter and 0.3 deg on top: mean 1.2 x 0.2 x 7.26 deg, sd
+    # hypot(0.25 x 2, 0.3) deg, whatever the controller assumes
+    model = ExecutionModel("trims", pinch_theta_sigma_rad=2 * DEG, trim_level_factor=1.2,
+                           trim_scatter_share=0.25, trim_sigma_rad=0.3 * DEG)
+    rng = np.random.default_rng(7)
+    bends = []
+    for _ in range(2000):
+        wire = SimWire(model, 7.26 * DEG, WireDraws.draw(1, 1, rng, trims=1))
+        wire.feed(2.0)
+        wire.roll_to(0.0)
+        wire.trim(0.0, 0.2)
+        d = wire.lab_points()[1]
+        bends.append(math.atan2(math.hypot(d[0], d[1]), d[2]))
+    bends = np.degrees(bends)
+    sd = math.hypot(0.25 * 2, 0.3)
+    assert np.mean(bends) == pytest.approx(1.2 * 0.2 * 7.26, abs=3 * sd / math.sqrt(2000))
+    assert np.std(bends) == pytest.approx(sd, rel=0.06)
+    # the default is the controller's own assumption: the calibrated share of the bend,
+    # the same share of the scatter
+    assert ExecutionModel("d", pinch_theta_sigma_rad=2 * DEG).trim_bend_sd_rad(0.2) \
+        == pytest.approx(0.4 * DEG)
