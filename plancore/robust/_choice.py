@@ -215,7 +215,23 @@ def alternative_plan(plan: PlanResult, alt: Alternative, lumen: Lumen | None = N
         lumen_out["hardware_active"] = _hardware_active(commands, plan.limits)
     return replace(plan, commands=commands, alignment=alignment, predicted_points_mm=predicted,
                    target_points_mm=target, errors=errors, lumen=lumen_out,
+                   feeds_report=_own_feeds(plan.feeds_report, commands),
                    solver=replace(plan.solver, objective_rms_mm=errors.rms), alternatives=())
+
+
+def _own_feeds(report: dict | None, commands) -> dict | None:
+    """The feeds section of a runner-up: its own feeds (already on the stage grid), so that
+    the document's two copies of the feeds agree."""
+    if report is None:
+        return None
+    feeds = [float(f) for f in commands.feeds_mm]
+    return {"mode": report.get("mode"), "continuous_mm": feeds, "grid_mm": feeds,
+            "grid_step_mm": report.get("grid_step_mm"), "total_mm": float(sum(feeds)),
+            "grid_total_mm": float(sum(feeds)),
+            "target_length_mm": report.get("target_length_mm"),
+            "rms_continuous_mm": None, "rms_on_grid_mm": None,
+            "grid_rounding_loss_rms_mm": 0.0, "max_grid_change_mm": 0.0,
+            "note": "the feeds of the runner-up the executed criterion chose (on the grid)"}
 
 
 def _model_clearance(lumen_plan: Lumen | None, plan: PlanResult) -> float | None:
