@@ -25,7 +25,7 @@ from pathlib import Path
 
 import robot
 from plancore import TipplanError, Wire
-from tipplan_cli.benchsuite import PHANTOM_PATHS
+from tipplan_cli.benchsuite import path_cases
 from tipplan_cli.pipeline import plan_from_vessel
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,9 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args(argv)
     profile = robot.load_profile()
-    cases = [("phantom", None, p) for p in PHANTOM_PATHS]
-    if not args.phantom_only and TREE.is_file():
-        cases += [("cerebral_ica_tree", TREE, f"port0_port{j}") for j in range(1, 9)]
+    cases = path_cases(None if args.phantom_only or not TREE.is_file() else TREE)
     rows = []
     head = (f"{'mesh':<18} {'path':<20} {'RMS before':>10} {'RMS after':>9} "
             f"{'clear before':>12} {'clear after':>11} {'wall after':>10} {'plan s':>7} "

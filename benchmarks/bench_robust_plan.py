@@ -41,7 +41,7 @@ from plancore.robust import (
     simulate_executed,
     standard_draws,
 )
-from tipplan_cli.benchsuite import PHANTOM_PATHS
+from tipplan_cli.benchsuite import path_cases
 from tipplan_cli.pipeline import plan_from_vessel
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -130,9 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args(argv)
     profile = robot.load_profile()
-    cases = [("phantom", None, p) for p in PHANTOM_PATHS]
-    if not args.phantom_only and TREE.is_file():
-        cases += [("cerebral_ica_tree", TREE, f"port0_port{j}") for j in range(1, 9)]
+    cases = path_cases(None if args.phantom_only or not TREE.is_file() else TREE)
     head = (f"{'mesh':<17} {'path':<18} {'cand':>4} {'chosen':>11} {'P nom':>6} {'P rob':>6} "
             f"{'best P':>6} {'RMS nom':>7} {'RMS rob':>7} {'ratio':>5} {'p5 nom':>6} "
             f"{'p5 rob':>6} {'MC s':>5} {'cpu s':>5}")

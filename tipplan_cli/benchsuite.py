@@ -63,6 +63,17 @@ PHANTOM_PATHS = tuple(
     [f"ica{s}_{b}{s}" for s in ("", "-r")
      for b in ("pcom", "mca", "aca", "pca", "ophthalmic", "acha")]
     + ["basilar_pca", "basilar_pca-r"])
+# the outlet paths of ../shared/data/meshes/cerebral_ica_tree.stl, from its inlet
+TREE_OUTLET_PATHS = tuple(f"port0_port{j}" for j in range(1, 9))
+
+
+def path_cases(tree: Path | None) -> list[tuple[str, Path | None, str]]:
+    """(mesh label, mesh (None: the phantom), path) of the benchmarks over named paths:
+    every phantom path, then cerebral_ica_tree's outlets when ``tree`` is given."""
+    cases: list[tuple[str, Path | None, str]] = [("phantom", None, p) for p in PHANTOM_PATHS]
+    if tree is not None:
+        cases += [("cerebral_ica_tree", tree, p) for p in TREE_OUTLET_PATHS]
+    return cases
 # the real meshes of ../shared/data/meshes and their units (the README there says which)
 REAL_MESH_UNITS = {
     "cerebral_ica_tree.stl": "mm",
