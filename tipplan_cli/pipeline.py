@@ -129,8 +129,9 @@ def with_navigation(result: PipelineResult, profile: Any, force: bool,
     """The same plan with a ``navigation`` section in its document (sealed and compiled
     again, so the checksum and the program cover it)."""
     out = _finish(result.plan, profile, result.target, result.fit, force,
-                  {"navigation": section})
+                  {"navigation": section}, result.stage_times)
     out.navigation = result.navigation
+    out.narrowest = result.narrowest
     return out
 
 
