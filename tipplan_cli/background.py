@@ -40,17 +40,20 @@ def _child(fn: Callable[[], Any], conn: Any) -> None:
 class Background:
     """``fn()`` started now in a child process; :meth:`result` waits for it.
 
+    ``fork=False`` (or no fork on this system): ``fn()`` runs in :meth:`result`.
+
     Attributes: ``in_child``, whether a child was started; after :meth:`result`,
     ``wall_s`` and ``cpu_s``, the child's own time (or the parent's, when it ran here),
     and ``forked`` (whether a child did the work).
     """
 
-    def __init__(self, fn: Callable[[], Any]) -> None:
+    def __init__(self, fn: Callable[[], Any], *, fork: bool = True) -> None:
         self._fn = fn
         self._proc = None
         self.forked = False
         self.wall_s = self.cpu_s = 0.0
-        if (os.environ.get(SERIAL_ENV) == "1" or multiprocessing.current_process().daemon
+        if (not fork or os.environ.get(SERIAL_ENV) == "1"
+                or multiprocessing.current_process().daemon
                 or "fork" not in multiprocessing.get_all_start_methods()):
             return  # no fork here, or a daemonic worker that may not have children
         sys.stdout.flush()  # else the child would write the parent's buffered text again

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -268,8 +269,9 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
 
     compare = lum is not None and compare_unconstrained
     background = None
-    if parallel and compare and not auto_segments:  # independent of the plan: beside it
-        background = Background(lambda: _unconstrained(run(None, False), lum))
+    if compare and not auto_segments:  # independent of the plan: with parallel, beside it
+        background = _beside({"plan without lumen": lambda: _unconstrained(run(None, False),
+                                                                           lum)}, parallel)
     segments_rows = None
     with times.stage("plan"):
         if auto_segments:
@@ -283,7 +285,8 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
                                     "rule": "smallest n with RMS <= best (1 + 5 %) + 0.01 mm, "
                                             "plans inside the vessel first"}
     if background is not None:
-        extras["unconstrained"] = _collect(background, times, "plan without lumen")
+        extras["unconstrained"] = _join(background, times, "plan without lumen")[
+            "plan without lumen"]
     elif compare:
         with times.stage("plan without lumen"):
             extras["unconstrained"] = _unconstrained(run(plan.n, False), lum)
@@ -300,16 +303,30 @@ def plan_from_vessel(mesh_path: str | Path | None, path: str, *, profile: Any,
     return result
 
 
-def _collect(background: Background, times: StageTimes, name: str) -> Any:
-    """The result of a stage that ran in a child process, timed as such (the parent's
-    wait is a stage of its own), or in this process if no child could be started."""
-    if not background.in_child:
-        with times.stage(name):
-            return background.result()
-    with times.stage(f"waiting for: {name}"):
-        value = background.result()
-    times.add(name, background.wall_s, background.cpu_s, parallel=background.forked)
-    return value
+def _beside(stages: dict[str, Callable[[], Any]], parallel: bool) -> Background:
+    """Run the named stages (in order) in a forked child with ``parallel``, else in this
+    process when :func:`_join` asks; each stage timed where it runs."""
+    def work() -> tuple[dict[str, Any], StageTimes]:
+        own, values = StageTimes(), {}
+        for name, fn in stages.items():
+            with own.stage(name):
+                values[name] = fn()
+        return values, own
+
+    return Background(work, fork=parallel)
+
+
+def _join(job: Background, times: StageTimes, what: str) -> dict[str, Any]:
+    """The values of :func:`_beside`'s stages, their times added to ``times`` (as
+    parallel ones if a child ran them; the parent's wait is a stage of its own)."""
+    if job.in_child:
+        with times.stage(f"waiting for: {what}"):
+            values, own = job.result()
+    else:
+        values, own = job.result()
+    for name, row in own.items():
+        times.add(name, row["wall_s"], row["cpu_s"], parallel=job.forked)
+    return values
 
 
 def _unconstrained(free: PlanResult, lum: Any) -> dict[str, Any]:
@@ -430,8 +447,8 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool,
                 files["centerlines_vtp"] = anatomy.write_centerlines_vtp(
                     out / "centerlines.vtp", result.target.centerlines)
     if figures:
-        scene = vessel = None
-        with times.stage("report: import matplotlib"):  # before the fork: once
+        scene = None
+        with times.stage("report: import matplotlib"):  # before a fork: once
             import matplotlib.backends.backend_agg  # noqa: F401
             import matplotlib.figure  # noqa: F401
         if result.target is not None:
@@ -440,18 +457,18 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool,
             with times.stage("report scene"):
                 scene = scene_from_target(result.target, result.planned_patient,
                                           plan.wire.diameter_mm)
+        # the folder claims the names here, in the process that writes its manifest
+        vessel_png, target_png = out / "report_vessel_path.png", out / "report_target_vs_plan.png"
+        errors_png = out / "report_segment_errors.png"
+        # the vessel and the error figures, with parallel in a forked child, beside the
+        # target figure and report.html here (about half the work each)
+        child = {"figure: errors": lambda: _error_figure(result, errors_png)}
         if result.target is not None:
-            png = out / "report_vessel_path.png"  # the folder claims the name here
-
-            def job() -> Path:
-                return _vessel_figure(result, png, scene)
-
-            if parallel:  # the largest figure, beside the rest in a forked child
-                vessel = Background(job)
-            else:
-                with times.stage("figure: vessel"):
-                    files["figure_vessel"] = job()
-        files.update(_figures(result, out))
+            child = {"figure: vessel": lambda: _vessel_figure(result, vessel_png, scene),
+                     **child}
+        background = _beside(child, parallel)
+        with times.stage("figure: target vs plan"):
+            files["figure_target"] = _target_figure(result, target_png)
         from anatomy.report import write_plan_views  # the 3D report and 3D Slicer files
 
         with times.stage("report.html + slicer/"):
@@ -460,8 +477,10 @@ def _write_files(result: PipelineResult, out: Any, fmt: str, figures: bool,
                                      fit=result.fit, scene=scene)
         out.adopt(views.values())  # written from the folder's path: list them too
         files.update(views)
-        if vessel is not None:
-            files["figure_vessel"] = _collect(vessel, times, "figure: vessel")
+        done = _join(background, times, "figures")
+        if "figure: vessel" in done:
+            files["figure_vessel"] = done["figure: vessel"]
+        files["figure_errors"] = done["figure: errors"]
     if result.navigation is not None:
         files.update(write_navigation(out, result.navigation))
     # files of an earlier run that this run did not rewrite are removed by the folder
@@ -521,33 +540,35 @@ def vessel_title(target: Any) -> str:
             f"window and planned tip (patient axes {target.vessel.coordinate_system})")
 
 
-def _figures(result: PipelineResult, out: Path) -> dict[str, Path]:
-    """The target-vs-plan and error PNGs (the vessel one: :func:`_vessel_figure`)."""
-    from plancore import arc_length
-    from plancore.plan_plots import plot_error_along_wire, plot_target_vs_plan
+def _target_figure(result: PipelineResult, png: Path) -> Path:
+    """``report_target_vs_plan.png``: target and plan in the tip frame, lettered."""
+    from plancore.plan_plots import plot_target_vs_plan
 
-    plan, times = result.plan, result.stage_times
-    figs: dict[str, Path] = {}
+    plan = result.plan
     rotation = system = None
     if result.target is not None:
         system = str(result.target.vessel.coordinate_system)
         rotation = np.asarray(result.target.transform, dtype=float)[:3, :3]
     to_target = plan.alignment.to_input_frame
-    with times.stage("figure: target vs plan"):
-        figs["figure_target"] = plot_target_vs_plan(
-            to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
-            plan.errors.per_point, out / "report_target_vs_plan.png",
-            title=f"Target vs planned tip: RMS {plan.errors.rms:.3f} mm, "
-                  f"max {plan.errors.max:.3f} mm", frame_note=frame_note(result.target),
-            frame_to_patient=rotation, coordinate_system=system)
-    s = arc_length(plan.predicted_points_mm)[1:]
-    with times.stage("figure: errors"):
-        figs["figure_errors"] = plot_error_along_wire(
-            plan.errors.per_point, s, plan.wire.tip_length_mm,
-            out / "report_segment_errors.png",
-            title=f"Per-point error along the wire (shapeable length "
-                  f"{plan.wire.tip_length_mm:g} mm)")
-    return figs
+    return plot_target_vs_plan(
+        to_target(plan.target_points_mm), to_target(plan.predicted_points_mm),
+        plan.errors.per_point, png,
+        title=f"Target vs planned tip: RMS {plan.errors.rms:.3f} mm, "
+              f"max {plan.errors.max:.3f} mm", frame_note=frame_note(result.target),
+        frame_to_patient=rotation, coordinate_system=system)
+
+
+def _error_figure(result: PipelineResult, png: Path) -> Path:
+    """``report_segment_errors.png``: the per-point error along the wire."""
+    from plancore import arc_length
+    from plancore.plan_plots import plot_error_along_wire
+
+    plan = result.plan
+    return plot_error_along_wire(
+        plan.errors.per_point, arc_length(plan.predicted_points_mm)[1:],
+        plan.wire.tip_length_mm, png,
+        title=f"Per-point error along the wire (shapeable length "
+              f"{plan.wire.tip_length_mm:g} mm)")
 
 
 def narrowest_text(result: PipelineResult) -> str:
