@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -91,5 +92,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def cli() -> None:
+    """The ``plan-tip`` program: :func:`main`, then exit without tearing the interpreter
+    down.
+
+    Everything the run writes is closed by then (files are written atomically, the
+    output folder's manifest last); freeing the planner's compiled solvers, numba and
+    matplotlib object by object at exit costs about a second of CPU for nothing. Tests
+    and Python callers use :func:`main`, which returns.
+    """
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse's --help and usage errors
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+        if exc.code is not None and not isinstance(exc.code, int):
+            print(exc.code, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()
