@@ -23,8 +23,10 @@ on when ``g > z sd(g)``; for a gain quadratic in a deviation ``d`` seen with noi
 in that direction, ``g ~ d^2`` and ``sd(g) ~ 2 d s``: a deviation is corrected when it
 exceeds about ``2 z s``, twice the standard deviation of its estimate.
 
-A re-plan or a corrective pinch (``deficit_only``) must in addition gain that much in
-the *deterministic* part of the expected error, the part the frames measure: otherwise
+A re-plan or a corrective pinch (``deficit_only``) is judged on the *deterministic*
+part of its gain instead, the part the frames measure: it must exceed ``z`` standard
+deviations of that part (camera noise and the estimate of the wire's bend per pinch),
+and the whole expected gain, future scatter included, must be positive. Otherwise
 the loop would change a plan only to trade the future noise it assumes (its roll
 scatter, 5 deg by default, a prior it cannot learn from a few frames) against a
 measured error, and on a wire that has no roll error that makes the tip worse. Trims
@@ -180,12 +182,15 @@ def gate(options: list[Option], baseline: Option, *, z: float, target_mm: np.nda
             break
         diff = base_costs - deterministic_costs(o, *args)
         spread = (baseline.spread_coef_mm2 - o.spread_coef_mm2) * spread2_sd_rad2
-        sd = float(math.sqrt(np.sum((0.5 * (diff[0::2] - diff[1::2])) ** 2) + spread ** 2))
+        sd_measured = float(math.sqrt(np.sum((0.5 * (diff[0::2] - diff[1::2])) ** 2)))
+        sd = math.hypot(sd_measured, spread)
         gain = baseline.expected_mm2 - o.expected_mm2
         if o is best:
             gain_best, sd_best = gain, sd
         measured = baseline.deterministic_mm2 - o.deterministic_mm2
-        if gain > z * sd and (not o.deficit_only or measured > z * sd):
+        # deficit_only: for what the frames show, at no expected cost in scatter
+        take = (measured > z * sd_measured and gain > 0) if o.deficit_only else gain > z * sd
+        if take:
             chosen = o
             break
     return GateResult(chosen, best, gain_best, sd_best, chosen is not best)
