@@ -119,7 +119,6 @@ class ClosedLoopOptions:
     trim_theta_rad: float = 0.0
     max_trims: int = 7
     trim_last_bend: bool = True
-    below_every_segment: bool = False
     trim_every_segment: bool = True
     max_fit_rms: float = 6.0
     plausible_bend_range: tuple[float, float] = (0.25, 4.0)
@@ -163,7 +162,6 @@ class ClosedLoopOptions:
                 "terminal_variance": self.terminal_variance,
                 "trim_theta_deg": math.degrees(self.trim_theta_rad),
                 "max_trims": self.max_trims, "trim_last_bend": self.trim_last_bend,
-                "below_every_segment": self.below_every_segment,
                 "trim_every_segment": self.trim_every_segment,
                 "trim_window_deg": math.degrees(self.trim_window_rad),
                 "max_fit_rms": self.max_fit_rms,
@@ -350,9 +348,8 @@ class ClosedLoopController:
         so the loop approaches its bend from below in light, measured steps.
         """
         o = self.options
-        last = o.below_every_segment or not np.any(self.counts[k + 1:] > 0)
         return (o.trim_theta_rad > 0 and o.trim_last_bend and int(self.counts[k]) > 0
-                and last
+                and not np.any(self.counts[k + 1:] > 0)
                 and o.max_trims * self.trim_theta_rad >= 1.2 * self.theta_rad)
 
     def start_segment(self, cmd: SegmentCommand) -> None:
