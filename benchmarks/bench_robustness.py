@@ -38,7 +38,9 @@ Kinds added by issue 22 (surfaces added since issue 9):
   broken mesh whose failed row must be one line naming the file);
 - ``secrets``: shared-secret files and variables (missing, a folder, readable by others,
   empty, short) for ``send`` and ``firmware-sim``;
-- ``frames``: closed-loop camera frames (a placeholder: see :func:`frame_cases`).
+- ``frames``: closed-loop camera frames that cannot be of this wire or this camera
+  (stating a noise of 50 mm or 1e-4 mm, scaled by 1.05 or 0.95, in cm), refused or
+  stopped before the next bend (:func:`frame_cases`).
 
 Every CLI case runs in a worker process through ``plan-tip``'s ``main`` with its own
 deadline (a case over it is a *hang*; the worker is killed and restarted); the few that
@@ -766,9 +768,91 @@ def secret_cases(work: Path, good: dict, add) -> None:
 
 
 def frame_cases(work: Path, rng: np.random.Generator, add) -> None:
-    """Closed-loop camera frames (kind ``frames``): frames that cannot be of this wire or
-    this camera (scaled, stating a useless sigma, ...), refused or flagged before the next
-    bend. Added with the closed-loop frame checks of issue 22; none yet."""
+    """Closed-loop camera frames (kind ``frames``) that cannot be of this wire or this
+    camera, through ``send --closed-loop --camera DIR`` to a virtual robot on loopback:
+    a camera program (a thread here) answers every request from the robot's true wire
+    (noise 0.05 mm) but states a useless noise, or scales the frames (a mis-calibrated
+    camera), or reports cm. Clean: exit 2, one line naming the reason, and no pinch on a
+    segment after the one whose frame gave it away (refused or stopped before the next
+    bend); a job that completes, or bends on, is wrong-but-silent."""
+    import plancore
+    from plancore.plandoc import seal
+    from robot import load_profile
+
+    d = work / "frames"
+    d.mkdir()
+    prof = load_profile()
+    cmds = plancore.paper_shape("S")
+    doc = seal({"wire": plancore.Wire().to_dict(), "calibration": prof.calibration().to_dict(),
+                "limits": prof.hardware_limits().to_dict(), "commands": cmds.to_dict(),
+                "predicted_points_mm": plancore.predict_shape(
+                    cmds, prof.calibration()).tolist(),
+                "profile": {"name": prof.name, "sha256": prof.sha256}})
+    bad = {  # name: (frame transform, stated sigma_mm or None, reason, last segment bent)
+        "every frame states sigma_mm 50": (1.0, 50.0, "states sigma_mm = 50", 1),
+        "every frame states sigma_mm 1e-4": (1.0, 1e-4, "states sigma_mm = 0.0001", 1),
+        "every frame scaled by 1.05": (1.05, None, "the camera's scale", 3),
+        "every frame scaled by 0.95": (0.95, None, "the camera's scale", 3),
+        "frames in cm": (0.1, None, "does not fit a wire", 2),
+    }
+    for i, (name, (scale, stated, reason, last)) in enumerate(bad.items()):
+        cam = _BadCameraRobot(d / f"cam{i}", scale, stated, int(rng.integers(2**31)))
+        SILENT.append(cam)  # closed with the benchmark's other listeners
+        plan = d / f"plan{i}.json"
+        plan.write_text(json.dumps(doc))
+        add("frames", name, ["send", plan, "--port", cam.url, "--closed-loop", "--camera",
+                             cam.folder, "--camera-timeout", "20", "--yes"],
+            check=cam.check(reason, last))
+
+
+class _BadCameraRobot:
+    """A virtual robot on loopback TCP and a camera program answering its requests with
+    frames of its true wire, transformed (``scale``) or stating ``stated`` sigma_mm."""
+
+    def __init__(self, folder: Path, scale: float, stated: float | None, seed: int) -> None:
+        from plancore.closed_loop import Measurement
+        from plancore.fileio import write_atomic
+        from robot import VirtualBenchHardware, VirtualFirmware, load_profile, serve_tcp
+        from robot._camera import VirtualCamera, frame_path
+
+        self.folder = folder
+        folder.mkdir(parents=True)
+        self.hw = VirtualBenchHardware(load_profile())
+        fw = VirtualFirmware(self.hw, rng=np.random.default_rng(seed))
+        self.stop, ready = threading.Event(), []
+        threading.Thread(target=serve_tcp, args=(fw, "127.0.0.1", 0),
+                         kwargs={"stop": self.stop, "on_ready": ready.append},
+                         daemon=True).start()
+        cam = VirtualCamera(self.hw, 0.05, "3d", np.random.default_rng(seed + 1))
+
+        def answer() -> None:
+            while not self.stop.is_set():
+                for req in sorted(folder.glob("request-*.json")):
+                    r = json.loads(req.read_text())
+                    m = cam.measure(int(r["segments_bent"]), int(r["frame"]))
+                    m = Measurement(m.segments_bent, scale * m.points_mm,
+                                    m.sigma_mm if stated is None else stated)
+                    write_atomic(frame_path(folder, int(r["frame"])),
+                                 json.dumps({"frame": int(r["frame"]), **m.to_dict()}))
+                    req.unlink()
+                self.stop.wait(0.02)
+
+        threading.Thread(target=answer, daemon=True).start()
+        while not ready:
+            time.sleep(0.01)
+        self.url = ready[0]
+
+    def check(self, reason: str, last_segment: int):
+        def verdict(rc: int | None, err: str) -> str:
+            bent = {p.step_id.segment for p in self.hw.pinches}
+            lines = [ln for ln in err.strip().splitlines() if "error" in ln]
+            ok = (rc == 2 and len(lines) == 1 and reason in lines[0]
+                  and max(bent, default=0) <= last_segment)
+            return "clean error" if ok else "wrong-but-silent"
+        return verdict
+
+    def close(self) -> None:
+        self.stop.set()
 
 
 def _plan_ok(work: Path, good: dict) -> Path:
