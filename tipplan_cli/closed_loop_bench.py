@@ -11,6 +11,7 @@ times; writes JSON and two figures.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -41,12 +42,19 @@ from .benchsuite import MapFn, map_with_progress
 ANATOMY_PATHS = ("ica_pcom", "ica_mca")
 
 
-def execution_models(*, fit_wires: int = 1000, seed: int = 0) -> list[ExecutionModel]:
-    """The Table I fit (re-fitted, seeded) and the bias-backlash alternative."""
+def execution_models(*, fit_wires: int = 1000, seed: int = 0, trim_level_factor: float = 1.0,
+                     trim_scatter_share: float | None = None) -> list[ExecutionModel]:
+    """The Table I fit (re-fitted, seeded) and the bias-backlash alternative.
+
+    ``trim_level_factor``, ``trim_scatter_share``: the simulated trim's own model
+    (:class:`plancore.closed_loop.ExecutionModel`), the same for both.
+    """
     fit = fit_execution_noise(paper_table_i(), rng=np.random.default_rng(seed),
                               n_wires=fit_wires)
     wire_sigma = chord_implied_wire_sigma().sigma_rad
-    return [fitted_model(fit.noise, "fitted (Table I)"), bias_backlash_model(wire_sigma)]
+    trim = {"trim_level_factor": trim_level_factor, "trim_scatter_share": trim_scatter_share}
+    return [dataclasses.replace(fitted_model(fit.noise, "fitted (Table I)"), **trim),
+            dataclasses.replace(bias_backlash_model(wire_sigma), **trim)]
 
 
 def paper_tasks(models: Sequence[ExecutionModel], limits: HardwareLimits, *, n_wires: int,
@@ -160,11 +168,13 @@ def run_bench(*, profile: Any, calibration: Calibration, limits: HardwareLimits,
               anatomy: bool = True, shapes: Sequence[str] = TABLE_SHAPES, seed: int = 0,
               trims: bool = True, map_fn: MapFn = map,
               progress: Callable[[int], Any] | None = None,
-              total: Callable[[int], Any] | None = None) -> dict[str, Any]:
+              total: Callable[[int], Any] | None = None, trim_level_factor: float = 1.0,
+              trim_scatter_share: float | None = None) -> dict[str, Any]:
     """The whole closed-loop benchmark: tables, JSON-ready result and figures.
 
     ``trims``: the loop trims with the profile's light pinch level (when it has one);
-    False = full corrective pinches only.
+    False = full corrective pinches only. ``trim_level_factor``, ``trim_scatter_share``:
+    the simulated wire's trims (:func:`execution_models`), whatever the loop assumes.
     """
     import json
 
@@ -172,7 +182,8 @@ def run_bench(*, profile: Any, calibration: Calibration, limits: HardwareLimits,
     from plancore.fileio import write_atomic
     from robot import closed_loop_options
 
-    models = execution_models(seed=seed)
+    models = execution_models(seed=seed, trim_level_factor=trim_level_factor,
+                              trim_scatter_share=trim_scatter_share)
     base = ClosedLoopOptions(max_trims=ClosedLoopOptions().max_trims if trims else 0)
 
     def options_for(theta_rad: float) -> ClosedLoopOptions:
@@ -192,7 +203,9 @@ def run_bench(*, profile: Any, calibration: Calibration, limits: HardwareLimits,
     result = summary(results, models)
     result.update({"benchmark": "plan-tip bench --closed-loop", "n_wires": n_wires,
                    "camera_sigma_mm": camera_sigma_mm, "camera_mode": camera_mode,
-                   "seed": seed, "options": options.to_dict()})
+                   "seed": seed, "options": options.to_dict(),
+                   "sim_trim": {"level_factor": trim_level_factor,
+                                "scatter_share": trim_scatter_share}})
     texts, figures = [], {}
     for i, m in enumerate(models):
         rs = [r for r in results if r.model_name == m.name]

@@ -66,3 +66,26 @@ def test_closed_loop_bench_prints_both_tables_and_writes_json(tmp_path, capsys):
         assert 0 <= row["converged_half"] <= 1 and 0 <= row["converged_half_oracle"] <= 1
     for path in doc["figures"].values():
         assert Path(path).parent == out and Path(path).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv", [["--sim-trim-level", "-1"], ["--sim-trim-level", "nan"],
+                                  ["--sim-trim-scatter", "1e300"],
+                                  ["--sim-trim-scatter", "x"]])
+def test_simulated_trim_options_out_of_range_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as info:  # argparse refuses the value
+        main(["bench", "--closed-loop", *argv])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "--sim-trim" in err and ("outside 0 to 10" in err or "not a number" in err)
+
+
+def test_closed_loop_bench_simulates_trims_of_their_own(tmp_path, capsys):
+    out = tmp_path / "cl"
+    assert main(["bench", "--closed-loop", "--shapes", "Angled", "--wires", "2",
+                 "--no-anatomy", "--sim-trim-level", "0.5", "--sim-trim-scatter", "1",
+                 "--out", str(out)]) == 0
+    doc = json.loads((out / "closed_loop.json").read_text(encoding="utf-8"))
+    assert doc["sim_trim"] == {"level_factor": 0.5, "scatter_share": 1.0}
+    for entry in doc["models"].values():
+        assert entry["model"]["trim_level_factor"] == 0.5
+        assert entry["model"]["trim_scatter_share"] == 1.0

@@ -63,6 +63,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="closed loop: camera of the paper shapes (default 3d)")
     p.add_argument("--no-anatomy", dest="anatomy", action="store_false",
                    help="closed loop: the paper's shapes only (no phantom targets)")
+    p.add_argument("--sim-trim-level", type=_trim_factor, default=1.0, metavar="F",
+                   help="closed loop: the simulated wire's trim bends F x what the loop "
+                        "assumes (its calibrated share of a full pinch; default 1)")
+    p.add_argument("--sim-trim-scatter", type=_trim_factor, default=None, metavar="S",
+                   help="closed loop: the simulated trim's bend scatter as a share of a full "
+                        "pinch's (default: its calibrated share, scatter proportional to "
+                        "the bend, which is what the loop assumes; 1 = as scattered as a "
+                        "full pinch)")
     p.add_argument("--no-trims", dest="trims", action="store_false",
                    help="closed loop: full corrective pinches only, no trims at the "
                         "profile's light pinch level")
@@ -191,6 +199,18 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _trim_factor(text: str) -> float:
+    """argparse type of the simulated trim's level and scatter: a factor in [0, 10]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and 0 <= value <= 10):
+        raise argparse.ArgumentTypeError(f"{text} is outside 0 to 10 (a factor of the "
+                                         "calibrated trim or of a full pinch's scatter)")
+    return value
+
+
 def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limits: Any) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
@@ -216,6 +236,7 @@ def _closed_loop(args: argparse.Namespace, profile: Any, calibration: Any, limit
             profile=profile, calibration=calibration, limits=limits, n_wires=args.wires,
             camera_sigma_mm=args.camera_sigma, camera_mode=args.camera_mode, out=args.out,
             shapes=shapes, trims=args.trims, anatomy=args.anatomy, map_fn=map_fn,
+            trim_level_factor=args.sim_trim_level, trim_scatter_share=args.sim_trim_scatter,
             progress=bar.update,
             total=total)
     if args.json:
