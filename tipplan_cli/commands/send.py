@@ -268,7 +268,9 @@ def _closed_loop(args: argparse.Namespace, program: Program, journal: Path, log)
             f"predicted RMS {rep.predicted_rms_mm:.3f} mm; re-plan "
             f"{1e3 * rep.replan_time_s:.0f} ms" + ("; one more pinch" if rep.extra_pinch else "")
             + ("" if rep.trim_roll_rad is None
-               else f"; trim at roll {math.degrees(rep.trim_roll_rad):.1f} deg"))
+               else f"; trim at roll {math.degrees(rep.trim_roll_rad):.1f} deg")
+            + (f"; held to the plan (a {rep.best} would gain {rep.gain_mm2:.3f} +/- "
+               f"{rep.gain_sd_mm2:.3f} mm^2: within the noise)" if rep.held else ""))
 
     rep, job = send_closed_loop(
         program, target, camera, lambda: open_port(args.port, args.baud), journal,
