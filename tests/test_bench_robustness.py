@@ -37,3 +37,25 @@ def test_link_abuse_cases_are_refused(tmp_path):
     for name in ("raw second JOB on a used wire", "unauthenticated JOB, ESTOP!, STEP",
                  "a proof replayed on a new connection", "listen on 0.0.0.0 without a secret"):
         assert b.run_link_case(cases[name], deadline_s=60) == ("clean error", ""), name
+
+
+def test_frames_of_another_camera_are_refused_before_the_next_bend(tmp_path, capsys):
+    import numpy as np
+
+    from tipplan_cli.main import main
+
+    b = _bench()
+    cases = []
+    b.frame_cases(tmp_path, np.random.default_rng(9),
+                  lambda kind, name, args, survive=(), **extra: cases.append(
+                      (name, [str(a) for a in args], extra["check"])))
+    assert {n for n, _, _ in cases} >= {"every frame states sigma_mm 50",
+                                        "every frame scaled by 1.05"}
+    try:
+        for name, args, check in cases:
+            rc = main(args)
+            err = capsys.readouterr().err
+            assert check(rc, err) == "clean error", (name, err[-300:])
+    finally:
+        for listener in b.SILENT:
+            listener.close()
