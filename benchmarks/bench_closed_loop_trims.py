@@ -16,8 +16,7 @@ under both execution-error models, for:
 - the loop without trims (full corrective pinches only), the reference;
 - trims as the loop assumes them (level x1, scatter proportional to the bend);
 - the level off: x0.5, x0.75, x1.25, x1.5 of the calibrated bend;
-- the scatter off: 0.5 and 1.0 of a full pinch's (1.0: as scattered as a full pinch);
-- both: level x0.5 and x1.5 with a full pinch's scatter.
+- the scatter off: 0.5 and 1.0 of a full pinch's (1.0: as scattered as a full pinch).
 
 Prints closed/open (mean camera-plane joint error over the four shapes, closed over
 open) per model and case; writes benchmarks/results/closed_loop_trims.json.
@@ -45,8 +44,6 @@ CASES = (  # name, trims on, level factor, scatter share (None: proportional)
     ("level x1.5", True, 1.5, None),
     ("scatter 0.5 of a pinch", True, 1.0, 0.5),
     ("scatter 1.0 of a pinch", True, 1.0, 1.0),
-    ("level x0.5, scatter 1.0", True, 0.5, 1.0),
-    ("level x1.5, scatter 1.0", True, 1.5, 1.0),
 )
 
 
