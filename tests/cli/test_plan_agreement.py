@@ -29,7 +29,9 @@ def reseal(doc: dict) -> dict:
 @pytest.fixture(scope="module")
 def mca_plan(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("mca")
-    assert main(["--path", "ica_mca", "--out", str(out), "--no-report"]) in (0, 3)
+    # --nominal: the best-fit plan, whose document holds every stage of its feeds (a robust
+    # runner-up carries only its own feeds)
+    assert main(["--path", "ica_mca", "--out", str(out), "--no-report", "--nominal"]) in (0, 3)
     doc = json.loads((out / "plan.json").read_text(encoding="utf-8"))
     # what the edits below rely on: the fields a planner writes twice are there
     assert "after_counts" in doc["feeds"] and "fit_check" in doc["anatomy"]
