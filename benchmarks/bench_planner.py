@@ -22,10 +22,14 @@ prints the tables and writes ``benchmarks/results/bench_planner.json``. Sections
    ratios to the best known and their plan times, all measured in this run. Plans are
    scored with the forward model and the best rotation about +z, as the set's README says;
 7. the same set through the command line as a user runs it (``--cli``, or
-   ``--reference-only --cli``): ``plan-tip --target pNN.csv --uniform-feeds --segments 10
-   --segment-length 2``, each plan re-evaluated with an independent forward model (this
-   file's own chain, exactly 2 mm feeds, the target resampled every 2 mm of its own
-   length, the best rotation about +z) against reference.json's best known RMS.
+   ``--reference-only --cli``, or ``--cli-only``): ``plan-tip --target pNN.csv
+   --uniform-feeds --segments 10 --segment-length 2 --nominal``, each plan re-evaluated
+   with an independent forward model (this file's own chain, exactly 2 mm feeds, the
+   target resampled every 2 mm of its own length, the best rotation about +z) against
+   reference.json's best known RMS. ``--nominal``: the planner's best fit, which is what the
+   best known plans are; without it (``--cli-robust``) plan-tip picks, among its candidate
+   plans, the one the simulated wires execute best, whose model fit may be a little worse
+   by design.
 """
 
 from __future__ import annotations
@@ -403,9 +407,11 @@ def rms_best_z_rotation(pred: np.ndarray, target: np.ndarray) -> float:
 CLI_ARGS = ("--uniform-feeds", "--segments", "10", "--segment-length", "2")
 
 
-def cli_reference_section(folder: Path, names: list[str] | None = None) -> list[dict]:
+def cli_reference_section(folder: Path, names: list[str] | None = None, *,
+                          nominal: bool = True) -> list[dict]:
     """Every target of the set planned by ``plan-tip`` in a fresh process, as a user runs
-    it, and re-evaluated independently with exactly 2 mm feeds."""
+    it, and re-evaluated independently with exactly 2 mm feeds (``nominal``: with
+    ``--nominal``, the planner's best fit; else the default robust choice)."""
     ref = json.loads((folder / "reference.json").read_text())
     theta = math.radians(ref["theta_per_pinch_deg"])
     n, step = ref["segments"], ref["segment_length_mm"]
@@ -417,7 +423,8 @@ def cli_reference_section(folder: Path, names: list[str] | None = None) -> list[
         for name in tqdm(names, desc="reference set (CLI)", file=sys.stderr, leave=False):
             out = Path(tmp) / name
             cmd = [sys.executable, "-m", "tipplan_cli.main", "--target",
-                   str(folder / f"{name}.csv"), *CLI_ARGS, "--out", str(out)]
+                   str(folder / f"{name}.csv"), *CLI_ARGS, *(["--nominal"] if nominal else []),
+                   "--out", str(out)]
             t0 = time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=repo,
                                   check=False)
@@ -437,10 +444,10 @@ def cli_reference_section(folder: Path, names: list[str] | None = None) -> list[
     return rows
 
 
-def cli_reference_summary(rows: list[dict]) -> dict:
+def cli_reference_summary(rows: list[dict], nominal: bool = True) -> dict:
     ratios = [r["ratio"] for r in rows]
     feeds = {f for r in rows for f in r["feeds_mm"]}
-    return {"targets": len(rows), "median_ratio": statistics.median(ratios),
+    return {"targets": len(rows), "nominal": nominal, "median_ratio": statistics.median(ratios),
             "max_ratio": max(ratios), "worse_than_1pct": sum(x > 1.01 for x in ratios),
             "better_than_best_known": sum(x < 1 - 1e-4 for x in ratios),
             "feeds_mm": sorted(feeds),
@@ -455,7 +462,8 @@ def cli_reference_summary(rows: list[dict]) -> dict:
 
 def cli_reference_report(rows: list[dict], s: dict) -> str:
     parts = ["\n7. reference set through the CLI: plan-tip --target pNN.csv "
-             + " ".join(CLI_ARGS) + "; re-evaluated independently with exactly 2 mm feeds "
+             + " ".join(CLI_ARGS) + (" --nominal" if s.get("nominal", True) else "")
+             + "; re-evaluated independently with exactly 2 mm feeds "
              "(RMS over the joints after the best rotation about +z, mm)"]
     parts.append(_fmt_table(
         ["target", "best known", "CLI", "ratio", "plan's own RMS", "s"],
@@ -600,6 +608,8 @@ def main(argv: list[str] | None = None) -> int:
                          "per target (with --reference-only: sections 6 and 7)")
     ap.add_argument("--cli-only", action="store_true",
                     help="only section 7")
+    ap.add_argument("--cli-robust", action="store_true",
+                    help="section 7 without --nominal: plan-tip's default robust choice")
     args = ap.parse_args(argv)
     if args.cli_only:
         return _cli_main(args)
@@ -628,8 +638,10 @@ def main(argv: list[str] | None = None) -> int:
         res["reference"] = reference_section(args.reference, 1 if args.quick else 3)
         res["reference_summary"] = reference_summary(res["reference"])
         if args.cli:
-            res["reference_cli"] = cli_reference_section(args.reference)
-            res["reference_cli_summary"] = cli_reference_summary(res["reference_cli"])
+            res["reference_cli"] = cli_reference_section(args.reference,
+                                                         nominal=not args.cli_robust)
+            res["reference_cli_summary"] = cli_reference_summary(res["reference_cli"],
+                                                                 not args.cli_robust)
     else:
         print(f"reference set not found at {args.reference}: section 6 skipped",
               file=sys.stderr)
@@ -678,8 +690,10 @@ def _reference_main(args: argparse.Namespace) -> int:
     rows = reference_section(args.reference, 1 if args.quick else 3)
     res = {"reference": rows, "reference_summary": reference_summary(rows)}
     if args.cli:
-        res["reference_cli"] = cli_reference_section(args.reference)
-        res["reference_cli_summary"] = cli_reference_summary(res["reference_cli"])
+        res["reference_cli"] = cli_reference_section(args.reference,
+                                                     nominal=not args.cli_robust)
+        res["reference_cli_summary"] = cli_reference_summary(res["reference_cli"],
+                                                             not args.cli_robust)
     res["meta"] = {"quick": args.quick, "python": platform.python_version(),
                    "cpus": os.cpu_count(), "wall_time_s": time.perf_counter() - t0,
                    "command": "python benchmarks/bench_planner.py --reference-only"
@@ -699,13 +713,16 @@ def _cli_main(args: argparse.Namespace) -> int:
               "(section 7 skipped)", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    rows = cli_reference_section(args.reference)
-    res = {"reference_cli": rows, "reference_cli_summary": cli_reference_summary(rows),
+    rows = cli_reference_section(args.reference, nominal=not args.cli_robust)
+    res = {"reference_cli": rows,
+           "reference_cli_summary": cli_reference_summary(rows, not args.cli_robust),
            "meta": {"python": platform.python_version(), "cpus": os.cpu_count(),
                     "wall_time_s": time.perf_counter() - t0,
-                    "command": "python benchmarks/bench_planner.py --cli-only"}}
+                    "command": "python benchmarks/bench_planner.py --cli-only"
+                    + (" --cli-robust" if args.cli_robust else "")}}
     print(cli_reference_report(rows, res["reference_cli_summary"]))
-    out = RESULTS.with_name("bench_planner_cli.json")
+    out = RESULTS.with_name("bench_planner_cli" + ("_robust" if args.cli_robust else "")
+                            + ".json")
     write_atomic(out, json.dumps(res, indent=2, default=_json_default) + "\n")
     print(f"\nwrote {out}")
     return 0
