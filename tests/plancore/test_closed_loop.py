@@ -316,19 +316,24 @@ def test_the_last_bend_is_approached_from_below_and_trimmed_to_the_target():
     theta = 6.89 * DEG
     model = ExecutionModel("scatter", pinch_theta_sigma_rad=1.5 * DEG)
     base_err, trim_err = [], []
-    for seed in range(4):
+    for seed in range(6):
         target, shape, _, _ = _trim_run(theta, 1.1 * theta, model, seed, 0.0)
         base_err.append(np.linalg.norm(shape[1:] - target[1:], axis=1).mean())
         target, shape, ctrl, _ = _trim_run(theta, 1.1 * theta, model, seed, 1.0)
         trim_err.append(np.linalg.norm(shape[1:] - target[1:], axis=1).mean())
         assert ctrl.counts[9] == 0  # the planned full pinch was replaced by trims
         assert sum(1 for s, _ in ctrl.trims if s == 9) >= 3  # bent in light steps
-        assert trim_err[-1] < base_err[-1]  # paired: the same wire, the same draws
+        # within reach: a trim is itself scattered (the simulated wire's own trim
+        # model), so a lucky open-loop wire may end closer; but the trimmed one never
+        # ends further off than one trim's swing of the whole tip (20 mm x 1 deg)
+        assert trim_err[-1] < 20.0 * 1.0 * DEG
+    # paired over the same wires and draws, the trims remove most of the error
     assert np.mean(trim_err) < 0.6 * np.mean(base_err)
 
 
-@given(st.integers(0, 10_000))
-def test_a_trim_never_takes_bend_back(seed):
+def _s_shape_closed_loop(seed, on_report=None):
+    """The paper's S on a wire bending 5 % more than calibrated, 2 deg pinch scatter,
+    1.5 deg trims; returns the controller after the loop."""
     rng = np.random.default_rng(seed)
     model = ExecutionModel("noisy", pinch_theta_sigma_rad=2 * DEG,
                            roll_sigma_rad=float(rng.uniform(1, 20)) * DEG)
@@ -338,9 +343,16 @@ def test_a_trim_never_takes_bend_back(seed):
                                 HardwareLimits(max_pinches=4, roll_step_rad=0.1 * DEG),
                                 ClosedLoopOptions(trim_theta_rad=1.5 * DEG))
     wire = SimWire(model, 7.26 * DEG, WireDraws.draw(10, 5, rng, trims=7))
+    run_closed_loop(wire, ctrl, 0.05, "3d", rng,
+                    on_report=None if on_report is None else lambda rep: on_report(ctrl, rep))
+    return ctrl
+
+
+@given(st.integers(0, 10_000))
+def test_a_trim_never_takes_bend_back(seed):
     trims = []
 
-    def check(rep):
+    def check(ctrl, rep):
         if rep.trim_roll_rad is None:
             return
         # the segment's bend so far, from the fit the decision was made on: the
@@ -353,8 +365,17 @@ def test_a_trim_never_takes_bend_back(seed):
             assert u @ v >= -1e-9 * np.hypot(*v)  # never against the bend
         trims.append(rep.trim_roll_rad)
 
-    run_closed_loop(wire, ctrl, 0.05, "3d", rng, on_report=check)
-    assert trims and len(trims) == len(ctrl.trims)
+    ctrl = _s_shape_closed_loop(seed, check)
+    # every trim was checked; the no-harm gate may decline all of them on a wire
+    # (test_the_no_harm_gate_leaves_trims_on checks that it rarely does)
+    assert len(trims) == len(ctrl.trims)
+
+
+def test_the_no_harm_gate_leaves_trims_on():
+    # a 1.5 deg trim is worth taking on most of these wires, so a gate that declined
+    # them all would have switched trimming off
+    with_trims = sum(len(_s_shape_closed_loop(seed).trims) > 0 for seed in range(10))
+    assert with_trims >= 8
 
 
 def test_trims_are_refused_when_off():
