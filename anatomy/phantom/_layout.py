@@ -189,14 +189,39 @@ def _ica_polyline(genu_r: float, pitch_deg: float, s_offset_mm: float, terminus:
     return np.array(pts), radii
 
 
+def p2_course(p1p2: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, list[float]]:
+    """The P2's control points after the P1/P2 junction (knee, end) and the knee's fillet
+    radius: the phantom's course from ``p1p2``, lengthened by ``scale``."""
+    knee = p1p2 + scale * (_P2_KNEE - _PJ)
+    end = p1p2 + scale * (_P2_END - _PJ)
+    return np.array([knee, end]), [6.0 * scale]
+
+
+def pca_curve(p1p2: np.ndarray, p2_scale: float = 1.0) -> FilletCurve:
+    """P1 + P2 from the basilar tip (the origin) through ``p1p2``.
+
+    Raises
+    ------
+    InvalidAnatomyError
+        When the fillets do not fit their legs.
+    """
+    p2_pts, p2_r = p2_course(p1p2, p2_scale)
+    try:
+        return FilletCurve(np.vstack([np.zeros(3), p1p2, p2_pts]), [3.0, *p2_r])
+    except ValueError as exc:
+        raise InvalidAnatomyError(f"PCA: {exc}") from None
+
+
 def _side(ica_pts: np.ndarray, ica_corner_r: list[float], terminus: np.ndarray,
-          p1p2: np.ndarray, a1_end: Callable[[np.ndarray], np.ndarray], r: SideRadii
+          p1p2: np.ndarray, a1_end: Callable[[np.ndarray], np.ndarray], r: SideRadii,
+          p2_scale: float = 1.0
           ) -> tuple[list[Vessel], list[Junction], dict[str, np.ndarray], dict[str, float]]:
     """One side (built at x < 0): vessels, junctions, landmarks and arc lengths (mm).
 
     ica_pts, ica_corner_r : from :func:`_ica_polyline`; terminus : (3,) its corner there
     p1p2 : (3,) P1/P2 junction; a1_end : A1/A2 junction from where the A1 leaves the ICA
     (the curve point nearest the terminus corner), both (3,) mm
+    p2_scale : the P2's course lengthened by this factor (:func:`p2_course`)
 
     Raises
     ------
@@ -219,11 +244,7 @@ def _side(ica_pts: np.ndarray, ica_corner_r: list[float], terminus: np.ndarray,
     te_on = ica_curve.point(s_TE)
     o_on = ica_curve.point(s_O)
 
-    # P1 + P2 from the basilar tip
-    try:
-        p_curve = FilletCurve(np.array([np.zeros(3), p1p2, _P2_KNEE, _P2_END]), [3.0, 6.0])
-    except ValueError as exc:
-        raise InvalidAnatomyError(f"PCA: {exc}") from None
+    p_curve = pca_curve(p1p2, p2_scale)  # P1 + P2 from the basilar tip
     s_PJ = p_curve.nearest_s(p1p2)
     pca = Vessel("pca", p_curve, [(0.0, r.p1), (s_PJ - 1.0, r.p1), (s_PJ + 1.0, r.p2),
                                   (p_curve.length, r.p2)], start="inside", end="port")

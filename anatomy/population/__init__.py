@@ -8,10 +8,12 @@ its checked surface (one piece, open at its 13 ports, genus 1) and landmarks.
 
 from ._distributions import (
     DERIVED_RANGES,
+    DIAMETER_BOUNDS,
     PCOM_FREQUENCIES,
     SHARED_PARAMETERS,
     SIDE_PARAMETERS,
     SIPHON_FREQUENCIES,
+    WEAK_SOURCES,
     Distribution,
     distribution_table,
 )
@@ -34,6 +36,7 @@ from ._patient import (
 
 __all__ = [
     "DERIVED_RANGES",
+    "DIAMETER_BOUNDS",
     "EXPECTED_GENUS",
     "EXPECTED_PORTS",
     "PCOM_FREQUENCIES",
@@ -41,6 +44,7 @@ __all__ = [
     "SHARED_PARAMETERS",
     "SIDE_PARAMETERS",
     "SIPHON_FREQUENCIES",
+    "WEAK_SOURCES",
     "Distribution",
     "InvalidAnatomyError",
     "Patient",

@@ -1,8 +1,8 @@
 """The distributions a virtual patient's parameters are drawn from, with their sources.
 
-Every parameter is drawn independently from the distribution in :data:`SIDE_PARAMETERS`
-(one draw per side, left and right independent) or :data:`SHARED_PARAMETERS` (one per
-patient). Three kinds:
+Every parameter is drawn from the distribution in :data:`SIDE_PARAMETERS` (one draw per
+side, left and right independent) or :data:`SHARED_PARAMETERS` (one per patient). Three
+kinds:
 
 - ``truncnorm(mean, sd, low, high)``: published mean +- SD, truncated to [low, high]
   (mean +- 2 SD unless a tighter physical bound applies);
@@ -11,13 +11,21 @@ patient). Three kinds:
 - ``categorical``: published frequencies (or, where none were found, a stated design
   choice).
 
+Diameters are drawn in the order of :data:`SIDE_PARAMETERS` with the anatomical bounds
+of :data:`DIAMETER_BOUNDS`: a vessel is never wider than the one it leaves or joins (the
+ICA terminus no wider than the cavernous ICA, the M1 no wider than the terminus, a
+normal PComm no wider than the P1 or the P2 it joins); each such diameter is drawn from
+its own distribution truncated further at the bound (conditional truncation), which
+makes them positively correlated. A fetal PComm is exempt (it is wider than its P1 by
+definition and feeds the P2).
+
 Lengths and diameters in mm, angles in degrees (this table is for people); the layout
 converts to radians. Parameters the literature does not give are marked "design
-choice" with the reason. Geometric checks of derived quantities (P1 and P2 length,
-ACA takeoff, ACoA length) and of the mesh's topology reject a draw, which is then redrawn
-from the next state of the same generator (:func:`anatomy.population.sample_patient`);
-the accepted population is therefore the stated distributions conditioned on a valid
-anatomy.
+choice" with the reason; :data:`WEAK_SOURCES` flags those whose source is a summary or
+unconfirmed. Geometric checks of derived quantities (P1 length, ACoA length) and of the
+mesh's topology reject a draw, which is then redrawn from the next state of the same
+generator (:func:`anatomy.population.sample_patient`); the accepted population is
+therefore the stated distributions conditioned on a valid anatomy.
 """
 
 from __future__ import annotations
@@ -50,18 +58,23 @@ class Distribution:
     unit: str
     source: str
 
-    def draw(self, rng: np.random.Generator) -> float:
-        """One value in [low, high]."""
+    def draw(self, rng: np.random.Generator, high: float | None = None) -> float:
+        """One value in [low, high] (``high``: a tighter upper bound, for a truncated
+        normal or a uniform, e.g. a diameter no wider than its parent's)."""
+        hi = self.high if high is None else min(self.high, float(high))
+        if hi < self.low:
+            raise ValueError(f"{self.name}: upper bound {hi:g} below the support's low end "
+                             f"{self.low:g}")
         if self.kind == "truncnorm":
             mean, sd = self.args
-            a, b = (self.low - mean) / sd, (self.high - mean) / sd
+            a, b = (self.low - mean) / sd, (hi - mean) / sd
             return float(stats.truncnorm.rvs(a, b, loc=mean, scale=sd, random_state=rng))
         if self.kind == "triangular":
-            lo, mode, hi = self.args
-            return float(rng.triangular(lo, mode, hi))
+            if hi < self.high:
+                raise ValueError(f"{self.name}: a triangular draw takes no tighter bound")
+            return float(rng.triangular(*self.args))
         if self.kind == "uniform":
-            lo, hi = self.args
-            return float(rng.uniform(lo, hi))
+            return float(rng.uniform(self.args[0], min(self.args[1], hi)))
         raise ValueError(f"unknown distribution kind {self.kind!r}")
 
     def describe(self) -> str:
@@ -119,18 +132,31 @@ _side(_tri("c7_length_mm", 5.0, 7.0, 9.0, "mm", "C7 about 7 mm (AChA 2.4 distal 
            "choice"))
 _side(_tn("mca_takeoff_deg", 43.7, 9.4, "deg", "Phi_MCA at the ICA terminus (summary on "
           "lifeboat.com; primary paper not confirmed)"))
+_side(_tn("aca_takeoff_deg", 100.0, 10.7, "deg", "Phi_ACA = Phi_MCA+ACA 143.7 - Phi_MCA "
+          "43.7, SD 10.7 of the sum (summary on lifeboat.com; primary paper not "
+          "confirmed)"))
 _side(_tn("m1_length_mm", 15.7, 1.3, "mm", "Umansky, J Neurosurg 1984 (left)"),
       _tn("m1_length_mm", 15.0, 1.1, "mm", "Umansky, J Neurosurg 1984 (right)"))
 _side(_tri("a1_length_mm", 13.4, 15.3, 19.0, "mm", "Lee & Rhee, JKNS"))
+_side(_tri("p2_length_mm", 11.0, 20.1, 26.0, "mm", "P2 20.1 (11-26) mm, Uz, Neurosurg Rev "
+           "2019;42:155"))
 _side(_tn("pcom_length_mm", 12.5, 1.7, "mm", "Pedroza, Neurosurgery 1987;20:228 (left)"),
       _tn("pcom_length_mm", 12.7, 3.2, "mm", "Pedroza, Neurosurgery 1987;20:228 (right)",
           8.0, 19.1))
 _side(_tn("ica_cavernous_diameter_mm", 4.92, 0.63, "mm", "siphon lumen, " + _ZHOU))
-_side(_tn("ica_terminus_diameter_mm", 3.6, 0.4, "mm", "Rai, JNIS 2013;5:371"))
-_side(_tn("m1_diameter_mm", 3.1, 0.4, "mm", "Rai, JNIS 2013;5:371"))
+_side(_tn("ica_terminus_diameter_mm", 3.6, 0.4, "mm", "Rai, JNIS 2013;5:371; <= the "
+          "cavernous ICA"))
+_side(_tn("m1_diameter_mm", 3.1, 0.4, "mm", "Rai, JNIS 2013;5:371; <= the ICA terminus"))
 _side(_tri("a1_diameter_mm", 1.45, 1.9, 2.5, "mm", "Lee & Rhee, JKNS"))
+_side(_tn("p1_diameter_mm", 1.80, 0.58, "mm", "Vitosevic, Turk Neurosurg 2019 (left)",
+          1.2, 2.96),
+      _tn("p1_diameter_mm", 1.87, 0.54, "mm", "Vitosevic, Turk Neurosurg 2019 (right)",
+          1.2, 2.95))
+_side(_tri("p2_diameter_mm", 1.3, 2.32, 3.1, "mm", "Uz, Neurosurg Rev 2019;42:155"))
+# after the P1 and P2: a normal PComm is no wider than either (DIAMETER_BOUNDS)
 _side(_tn("pcom_diameter_normal_mm", 1.45, 0.5, "mm", "Dzierzanowski, Folia Morphol 2014 "
-          "(1.40 +- 0.49 ICA end, 1.49 +- 0.51 P1 end); >= 1 mm (else hypoplastic)", 1.0,
+          "(1.40 +- 0.49 ICA end, 1.49 +- 0.51 P1 end); >= 1 mm (else hypoplastic), "
+          "<= P1 and P2", 1.0,
           2.45))
 _side(_uni("pcom_diameter_hypoplastic_mm", 0.7, 1.0, "mm", "hypoplastic: < 1 mm "
            "(definition); >= 0.7 mm a design choice so that a 0.64 mm wire fits"))
@@ -138,11 +164,6 @@ _side(_tn("pcom_diameter_fetal_mm", 1.87, 0.54, "mm", "fetal: PComm >= P1, drawn
           "P1 (Vitosevic, Turk Neurosurg 2019)", 1.3, 2.95))
 _side(_uni("fetal_p1_fraction", 0.5, 0.95, "", "fetal: P1 diameter / PComm diameter "
            "(design choice, < 1 by definition)"))
-_side(_tn("p1_diameter_mm", 1.80, 0.58, "mm", "Vitosevic, Turk Neurosurg 2019 (left)",
-          1.2, 2.96),
-      _tn("p1_diameter_mm", 1.87, 0.54, "mm", "Vitosevic, Turk Neurosurg 2019 (right)",
-          1.2, 2.95))
-_side(_tri("p2_diameter_mm", 1.3, 2.32, 3.1, "mm", "Uz, Neurosurg Rev 2019;42:155"))
 _side(_tn("ophthalmic_diameter_mm", 1.38, 0.24, "mm", "Baz, Exp Ther Med 2021 "
           "(10.3892/etm.2021.11035)"))
 _side(_tri("acha_diameter_mm", 0.7, 0.94, 1.2, "mm", "Uz, Folia Morphol 2005;64:269"))
@@ -154,14 +175,34 @@ SHARED_PARAMETERS: dict[str, Distribution] = {d.name: d for d in (
     _tri("acom_diameter_mm", 0.70, 1.1, 1.45, "mm", "Lee & Rhee, JKNS"),
 )}
 
+# a diameter drawn no wider than these (drawn before it): name -> its bounding vessels
+DIAMETER_BOUNDS: dict[str, tuple[str, ...]] = {
+    "ica_terminus_diameter_mm": ("ica_cavernous_diameter_mm",),
+    "m1_diameter_mm": ("ica_terminus_diameter_mm",),
+    "pcom_diameter_normal_mm": ("p1_diameter_mm", "p2_diameter_mm"),
+}
+
 # derived quantities a draw must satisfy (else it is redrawn): name -> (low, high, source)
 DERIVED_RANGES: dict[str, tuple[float, float, str]] = {
     "p1_length_mm": (3.0, 12.0, "P1 6.8 (3-12) mm, Uz 2019"),
-    "p2_length_mm": (11.0, 26.0, "P2 20.1 (11-26) mm, Uz 2019"),
-    "aca_takeoff_deg": (78.6, 121.4, "Phi_ACA about 100 deg (143.7 - 43.7, SD 10.7 of "
-                        "the sum), +- 2 SD"),
     "acom_length_mm": (1.0, 6.0, "ACoA 1.73 (1.0-3.4) mm (Lee & Rhee), widened to 6 mm for "
                        "left-right asymmetry of the A1s"),
+}
+
+# parameters whose source is weak (a summary, an unconfirmed primary paper) or absent
+# (a design choice): name -> what is wrong with it; docs/cohort.md lists them
+WEAK_SOURCES: dict[str, str] = {
+    "pcom_variant": "design choice: no frequencies in the collected sources",
+    "genu_radius_factor": "design choice (only a mean curvature is published)",
+    "s_offset_mm": "design choice",
+    "cavernous_horizontal_mm": "weak: half the SD of the whole cavernous length, a design "
+                               "choice",
+    "ica_bend_at_pcom_deg": "weak: a JNIS 3DRA study whose title was not confirmed",
+    "c7_length_mm": "weak: neurosurgerywiki (primary unverified); range a design choice",
+    "mca_takeoff_deg": "weak: a summary page (lifeboat.com), primary paper not confirmed",
+    "aca_takeoff_deg": "weak: a summary page (lifeboat.com), primary paper not confirmed",
+    "pcom_diameter_hypoplastic_mm": "design choice below the 1 mm definition",
+    "fetal_p1_fraction": "design choice",
 }
 
 
@@ -173,7 +214,8 @@ def draw_categorical(freqs: dict[str, float], rng: np.random.Generator) -> str:
 
 
 def distribution_table() -> list[dict[str, str]]:
-    """Rows (parameter, applies to, distribution, source) for the report and the docs."""
+    """Rows (parameter, applies to, distribution, source, evidence) for the report and the
+    docs."""
     rows = [{"parameter": "siphon", "applies": "per side",
              "distribution": "categorical " + ", ".join(f"{k} {v:.3f}" for k, v in
                                                         SIPHON_FREQUENCIES.items()),
@@ -182,18 +224,31 @@ def distribution_table() -> list[dict[str, str]]:
              "distribution": "categorical " + ", ".join(f"{k} {v:.2f}" for k, v in
                                                         PCOM_FREQUENCIES.items()),
              "source": "design choice (no frequencies in the collected sources)"}]
+    for r in rows:
+        r["evidence"] = _evidence(r["parameter"])
     for name, (left, right) in SIDE_PARAMETERS.items():
         if left == right:
             rows.append({"parameter": name, "applies": "per side",
-                         "distribution": left.describe(), "source": left.source})
+                         "distribution": left.describe(), "source": left.source,
+                         "evidence": _evidence(name)})
         else:
             for side, d in (("left", left), ("right", right)):
                 rows.append({"parameter": name, "applies": side,
-                             "distribution": d.describe(), "source": d.source})
+                             "distribution": d.describe(), "source": d.source,
+                             "evidence": _evidence(name)})
     for d in SHARED_PARAMETERS.values():
         rows.append({"parameter": d.name, "applies": "per patient",
-                     "distribution": d.describe(), "source": d.source})
+                     "distribution": d.describe(), "source": d.source,
+                     "evidence": _evidence(d.name)})
     for name, (lo, hi, src) in DERIVED_RANGES.items():
         rows.append({"parameter": name, "applies": "derived (checked)",
-                     "distribution": f"accepted in [{lo:g}, {hi:g}]", "source": src})
+                     "distribution": f"accepted in [{lo:g}, {hi:g}]", "source": src,
+                     "evidence": _evidence(name)})
     return rows
+
+
+def _evidence(name: str) -> str:
+    """"published", or what is weak about the parameter's source."""
+    extra = DIAMETER_BOUNDS.get(name)
+    bound = f"; drawn <= {' and '.join(extra)}" if extra else ""
+    return WEAK_SOURCES.get(name, "published") + bound

@@ -43,6 +43,7 @@ from ..phantom._layout import (
     _siphon_preset,
     _unit,
     cow_layout,
+    pca_curve,
 )
 
 # ACHA_PAST_PCOM_MM and InvalidAnatomyError live with the side builder and are re-exported
@@ -50,6 +51,12 @@ __all__ = ["ACHA_PAST_PCOM_MM", "EXPECTED_PORTS", "InvalidAnatomyError", "phanto
            "phantom_shared_parameters", "population_layout", "side_layout"]
 
 EXPECTED_PORTS = 13  # 6 per side (ICA, MCA, ACA, PCA, ophthalmic, AChA) + basilar
+# the "a1" landmark (inside the lumen) lies this far along the A1, as a fraction of its
+# length from the ICA terminus: the end of the path ica_a1, whose last bifurcation is the
+# terminus (so the tip window ends 5 mm into the A1, not past the ACoA)
+A1_LANDMARK_FRACTION = 0.6
+# the P2's drawn length is met to this tolerance, mm
+P2_LENGTH_TOL_MM = 1e-6
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -77,6 +84,9 @@ def phantom_parameters(siphon: str = "U", pcom: str = "normal") -> dict[str, Any
         "mca_takeoff_deg": math.degrees(_angle(c7, _M1 - _TE)),
         "m1_length_mm": float(np.linalg.norm(_M1 - _TE)),
         "a1_length_mm": float(np.linalg.norm(_AJ - np.array(_phantom_terminus_on_curve()))),
+        "aca_takeoff_deg": math.degrees(_angle(c7, _AJ - np.array(
+            _phantom_terminus_on_curve()))),
+        "p2_length_mm": _p2_length(pca_curve(_PJ), _PJ),
         "pcom_length_mm": float(np.linalg.norm(_PJ - _PC)),
         "ica_cavernous_diameter_mm": 2.0 * r.ica_cavernous,
         "ica_terminus_diameter_mm": 2.0 * r.ica_terminus,
@@ -94,21 +104,46 @@ def phantom_shared_parameters() -> dict[str, float]:
             "acom_span_mm": -2.0 * float(_AJ[0]), "acom_diameter_mm": 2.0 * _ACOM_RADIUS_MM}
 
 
-def _a1_direction(te: np.ndarray, c: np.ndarray, length: float, span: float) -> np.ndarray:
-    """A1 direction in the plane of the C7 direction ``c`` and the phantom's A1, chosen so
-    that the A1/A2 junction lies ``span / 2`` left of the midline (x = -span / 2)."""
+def _a1_direction(te: np.ndarray, c: np.ndarray, length: float, span: float,
+                  takeoff_rad: float) -> np.ndarray:
+    """A1 direction at ``takeoff_rad`` from the C7 direction ``c``, turned about ``c`` out
+    of the plane of ``c`` and the phantom's A1 by the least azimuth that puts the A1/A2
+    junction ``span / 2`` left of the midline (x = -span / 2).
+
+    Raises
+    ------
+    InvalidAnatomyError
+        When no azimuth reaches the midline.
+    """
     ref = _AJ - np.array(_phantom_terminus_on_curve())
     p = ref - (ref @ c) * c
     p /= np.linalg.norm(p)
-    A, B = c[0], p[0]
-    k = (-0.5 * span - te[0]) / length
-    R = math.hypot(A, B)
-    if abs(k) > R:
-        raise InvalidAnatomyError(f"an A1 of {length:.1f} mm cannot reach the midline")
-    base, half = math.atan2(B, A), math.acos(k / R)
-    a0 = _angle(c, ref)
-    a = min((base + half, base - half), key=lambda t: abs(math.remainder(t - a0, 2 * math.pi)))
-    return math.cos(a) * c + math.sin(a) * p
+    q = np.cross(c, p)
+    ca, sa = math.cos(takeoff_rad), math.sin(takeoff_rad)
+    m = ((-0.5 * span - te[0]) / length - ca * c[0]) / sa
+    R = math.hypot(p[0], q[0])
+    if abs(m) > R:
+        raise InvalidAnatomyError(f"an A1 of {length:.1f} mm at "
+                                  f"{math.degrees(takeoff_rad):.0f} deg cannot reach the "
+                                  "midline")
+    base, half = math.atan2(q[0], p[0]), math.acos(m / R)
+    psi = min((base + half, base - half), key=lambda t: abs(math.remainder(t, 2 * math.pi)))
+    return ca * c + sa * (math.cos(psi) * p + math.sin(psi) * q)
+
+
+def _p2_length(curve: Any, p1p2: np.ndarray) -> float:
+    return float(curve.length - curve.nearest_s(p1p2))
+
+
+def _p2_scale(p1p2: np.ndarray, length_mm: float) -> float:
+    """The factor on the phantom's P2 course that makes the P2 ``length_mm`` long."""
+    scale = 1.0
+    for _ in range(30):
+        got = _p2_length(pca_curve(p1p2, scale), p1p2)
+        if abs(got - length_mm) <= P2_LENGTH_TOL_MM:
+            return scale
+        scale *= length_mm / got
+    raise InvalidAnatomyError(f"no P2 course of {length_mm:.1f} mm")
 
 
 def side_layout(params: dict[str, Any], span_mm: float) -> tuple[
@@ -136,16 +171,21 @@ def side_layout(params: dict[str, Any], span_mm: float) -> tuple[
     PJ = _PC + params["pcom_length_mm"] * _unit(_PJ - _PC)
     a1_len = params["a1_length_mm"]
 
+    takeoff = math.radians(params["aca_takeoff_deg"])
+
     def a1_end(te_on: np.ndarray) -> np.ndarray:
-        return te_on + a1_len * _a1_direction(te_on, c, a1_len, span_mm)
+        return te_on + a1_len * _a1_direction(te_on, c, a1_len, span_mm, takeoff)
 
     radii = SideRadii(**{f.name: 0.5 * params[f"{f.name}_diameter_mm"]
                          for f in fields(SideRadii)})
-    vessels, junctions, landmarks, arcs = _side(pts, corner_r, TE, PJ, a1_end, radii)
+    vessels, junctions, landmarks, arcs = _side(pts, corner_r, TE, PJ, a1_end, radii,
+                                                _p2_scale(PJ, params["p2_length_mm"]))
     te_on = next(j.position for j in junctions if j.name == "ica-terminus")
+    aca = next(v for v in vessels if v.name == "aca").curve
+    s_aj = aca.nearest_s(next(j.position for j in junctions if j.name == "a1-a2"))
+    landmarks["a1"] = aca.point(A1_LANDMARK_FRACTION * s_aj)
     derived = {"p1_length_mm": arcs["p1_length_mm"], "p2_length_mm": arcs["p2_length_mm"],
-               "aca_takeoff_deg": math.degrees(
-                   _angle(c, _a1_direction(te_on, c, a1_len, span_mm))),
+               "aca_takeoff_deg": math.degrees(_angle(c, a1_end(te_on) - te_on)),
                "pcom_origin_to_terminus_mm": arcs["pcom_origin_to_terminus_mm"]}
     return vessels, junctions, landmarks, derived
 

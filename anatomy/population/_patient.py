@@ -12,6 +12,7 @@ from ..phantom._build import binary_stl, markups_json, open_ends, union_surface
 from ..phantom._layout import Layout
 from ._distributions import (
     DERIVED_RANGES,
+    DIAMETER_BOUNDS,
     PCOM_FREQUENCIES,
     SHARED_PARAMETERS,
     SIDE_PARAMETERS,
@@ -103,7 +104,10 @@ def _draw_side(rng: np.random.Generator, side: int) -> dict[str, Any]:
     # on what an earlier draw chose
     p: dict[str, Any] = {"siphon": draw_categorical(SIPHON_FREQUENCIES, rng),
                          "pcom_variant": draw_categorical(PCOM_FREQUENCIES, rng)}
-    raw = {name: dists[side].draw(rng) for name, dists in SIDE_PARAMETERS.items()}
+    raw: dict[str, float] = {}
+    for name, dists in SIDE_PARAMETERS.items():  # bounding vessels come first in the table
+        bound = DIAMETER_BOUNDS.get(name)
+        raw[name] = dists[side].draw(rng, min(raw[b] for b in bound) if bound else None)
     variant = p["pcom_variant"]
     p.update({k: v for k, v in raw.items() if not k.startswith(("pcom_diameter_", "fetal_"))})
     p["pcom_diameter_mm"] = raw[f"pcom_diameter_{variant}_mm"]

@@ -167,3 +167,70 @@ def test_landmarks_on_the_lumen(patients):
                 wall = trimesh.proximity.closest_point(
                     trimesh.Trimesh(vessel.vertices, vessel.faces, process=False), p[None, :])[1]
                 assert wall[0] > 0.2, name
+
+
+def _check_diameters(p: dict) -> None:
+    # a vessel is never wider than the one it leaves or joins (a fetal PComm excepted)
+    assert p["ica_terminus_diameter_mm"] <= p["ica_cavernous_diameter_mm"]
+    assert p["m1_diameter_mm"] <= p["ica_terminus_diameter_mm"]
+    assert p["a1_diameter_mm"] <= p["ica_terminus_diameter_mm"]
+    if p["pcom_variant"] == "fetal":
+        assert p["pcom_diameter_mm"] > p["p1_diameter_mm"]
+    else:
+        assert p["pcom_diameter_mm"] <= min(p["p1_diameter_mm"], p["p2_diameter_mm"])
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), index=st.integers(0, 10_000))
+def test_diameters_correlated_and_drawn_lengths_and_angles_met(seed, index):
+    patient, _ = sample_patient(seed, index, build_mesh=False)
+    for side in ("left", "right"):
+        p = getattr(patient, side)
+        _check_diameters(p)
+        # drawn, not derived: the layout meets the P2 length and the ACA takeoff drawn
+        assert patient.derived[f"{side}_p2_length_mm"] == pytest.approx(p["p2_length_mm"],
+                                                                        abs=1e-5)
+        assert patient.derived[f"{side}_aca_takeoff_deg"] == pytest.approx(
+            p["aca_takeoff_deg"], abs=1e-6)
+        assert 11.0 <= p["p2_length_mm"] <= 26.0  # Uz 2019: 20.1 (11-26) mm
+        assert 100 - 2 * 10.7 <= p["aca_takeoff_deg"] <= 100 + 2 * 10.7
+
+
+def test_accepted_population_keeps_the_published_centres():
+    """Rejection (invalid anatomies) must not move the ACA takeoff or the P2 length off
+    their published centres: the truncated normal's mean is 100 deg by symmetry, the
+    triangular's (11 + 20.1 + 26) / 3 = 19.03 mm; M1 and terminus are positively
+    correlated (conditional truncation)."""
+    sides = []
+    for index in range(120):
+        patient, _ = sample_patient(21, index, build_mesh=False)
+        sides += [(patient.left, patient.derived["left_aca_takeoff_deg"]),
+                  (patient.right, patient.derived["right_aca_takeoff_deg"])]
+    aca = np.array([a for _, a in sides])
+    p2 = np.array([p["p2_length_mm"] for p, _ in sides])
+    n = len(sides)
+    assert abs(aca.mean() - 100.0) < 4 * aca.std() / math.sqrt(n)
+    assert abs(p2.mean() - (11 + 20.1 + 26) / 3) < 4 * p2.std() / math.sqrt(n)
+    m1 = np.array([p["m1_diameter_mm"] for p, _ in sides])
+    te = np.array([p["ica_terminus_diameter_mm"] for p, _ in sides])
+    assert np.corrcoef(m1, te)[0, 1] > 0.1
+
+
+def test_a1_landmark_makes_the_window_end_in_the_a1(patients):
+    """ica_a1 ends inside the A1: its last bifurcation is the ICA terminus, so the
+    default window ends 5 mm into the A1 (not past the ACoA, as ica_aca's does)."""
+    from anatomy import target_from_vessel
+
+    patient, mesh, files = patients[0]
+    layout = patient.layout()
+    terminus = next(j.position for j in layout.junctions if j.name == "ica-terminus")
+    aca = layout.vessel("aca").curve
+    s_aj = aca.nearest_s(next(j.position for j in layout.junctions if j.name == "a1-a2"))
+    np.testing.assert_allclose(mesh.landmarks["a1"], aca.point(0.6 * s_aj), atol=1e-12)
+    target = target_from_vessel(files["stl"], path="ica_a1", progress=False)
+    w = target.window
+    assert w.s_end - w.bifurcation_s == pytest.approx(5.0, abs=1e-9)
+    path = target.path.path
+    at = np.array([np.interp(w.bifurcation_s, path.s, path.points[:, k]) for k in range(3)])
+    # the separation point lies just past the terminus (within the ICA's radius)
+    assert np.linalg.norm(at - terminus) < 0.5 * patient.left["ica_terminus_diameter_mm"] + 1.0
