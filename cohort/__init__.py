@@ -1,30 +1,49 @@
-"""The cohort study: anatomy-specific tips against the standard tips, on dask.distributed.
+"""The cohort study: anatomy-specific tips against standard and hand-shaped tips, on
+dask.distributed.
 
 :func:`population_cases` / :func:`mesh_cases` make the cases (patient x path),
-:func:`run_study` runs them on a Dask cluster with a resumable journal, and
-:func:`write_report` writes ``cohort_report.md`` and its figures. Only the CLI
-(``plan-tip cohort``) imports this package.
+:func:`run_study` runs them on a Dask cluster with a resumable journal (each case: the
+shape endpoint, and with a :class:`NavigationDesign` the navigation endpoint of
+:mod:`cohort._navigate`), and :func:`write_report` writes ``cohort_report.md`` and its
+figures. Only the CLI (``plan-tip cohort``) imports this package.
 """
 
 from ._cases import MESHES, POPULATION, Case, PatientBundle, StudySettings, run_case
-from ._report import write_report
+from ._navigate import NAVIGATION_PLANNER, TIP_KEYS, NavigationDesign, fitted_noise
+from ._report import cost_per_case, write_report
 from ._runner import StudyRun, dask_client, finished_case_ids, run_study
 from ._store import check_manifest, read_jsonl, write_tables
-from ._study import DEFAULT_PATHS, manifest, mesh_cases, population_cases
+from ._study import (
+    DEFAULT_PATHS,
+    REAL_MESH_MAX_PATHS,
+    SIDES,
+    manifest,
+    mesh_cases,
+    mirrored,
+    population_cases,
+)
 
 __all__ = [
     "DEFAULT_PATHS",
     "MESHES",
+    "NAVIGATION_PLANNER",
     "POPULATION",
+    "REAL_MESH_MAX_PATHS",
+    "SIDES",
+    "TIP_KEYS",
     "Case",
+    "NavigationDesign",
     "PatientBundle",
     "StudyRun",
     "StudySettings",
     "check_manifest",
+    "cost_per_case",
     "dask_client",
     "finished_case_ids",
+    "fitted_noise",
     "manifest",
     "mesh_cases",
+    "mirrored",
     "population_cases",
     "read_jsonl",
     "run_case",

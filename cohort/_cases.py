@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 
 from plancore import Calibration, HardwareLimits, Wire
+from plancore.execution import ExecutionNoise
+from plancore.mechanics import WireMechanics
 from plancore.metrics import resample_at_arc_length, shape_errors
 from plancore.standard_tips import (
     DENSE_SPACING_MM,
@@ -33,7 +35,13 @@ MESHES = "meshes"
 
 @dataclass(frozen=True)
 class StudySettings:
-    """What every case shares: the wire, the robot's calibration and limits, the seed."""
+    """What every case shares: the wire, the robot's calibration and limits, the seed.
+
+    The planner runs with the product's settings (``plan-tip``): free feeds and the
+    profile's clearance margin. ``navigation`` (a :class:`cohort.NavigationDesign`) adds
+    the navigation endpoint, with the wire's ``mechanics`` and the robot's execution
+    ``noise`` (the Table I fit, :func:`cohort.fitted_noise`).
+    """
 
     seed: int
     calibration: Calibration
@@ -42,15 +50,26 @@ class StudySettings:
     profile_name: str = ""
     profile_sha256: str = ""
     use_lumen: bool = True
-    lumen_margin_mm: float = 0.0
+    lumen_margin_mm: float = 0.05
+    free_feeds: bool = True
+    navigation: Any = None
+    mechanics: WireMechanics | None = None
+    noise: ExecutionNoise | None = None
 
     def identity(self) -> dict[str, Any]:
         """The fields that make two runs the same study (checked on resume)."""
-        return {"seed": self.seed, "theta_per_pinch_rad": self.calibration.theta_per_pinch_rad,
-                "max_pinches": self.limits.max_pinches,
-                "roll_step_rad": self.limits.roll_step_rad, "wire": self.wire.to_dict(),
-                "profile_sha256": self.profile_sha256, "use_lumen": self.use_lumen,
-                "lumen_margin_mm": self.lumen_margin_mm}
+        out = {"seed": self.seed, "theta_per_pinch_rad": self.calibration.theta_per_pinch_rad,
+               "max_pinches": self.limits.max_pinches,
+               "roll_step_rad": self.limits.roll_step_rad, "wire": self.wire.to_dict(),
+               "profile_sha256": self.profile_sha256, "use_lumen": self.use_lumen,
+               "lumen_margin_mm": self.lumen_margin_mm, "free_feeds": self.free_feeds,
+               "navigation": None}
+        if self.navigation is not None:
+            out["navigation"] = {**self.navigation.identity(),
+                                 "noise": (self.noise or ExecutionNoise()).to_dict(),
+                                 "mechanics": self.mechanics.to_dict()
+                                 if self.mechanics is not None else None}
+        return out
 
 
 @dataclass(frozen=True)
@@ -195,7 +214,8 @@ def score_case(case: Case, settings: StudySettings, mesh_path: Path,
     lumen = _lumen_options(target, settings)
     plan = plan_tip(target.base_frame_points, calibration=settings.calibration,
                     limits=settings.limits, wire=wire, rng=case_rng(settings.seed, case.case_id),
-                    provenance={"source": "cohort", "case": case.case_id}, **lumen)
+                    provenance={"source": "cohort", "case": case.case_id},
+                    free_feeds=settings.free_feeds, **lumen)
     t2 = time.perf_counter()
     goal = target.base_frame_points
     planned = plan.alignment.to_input_frame(plan.predicted_points_mm)
@@ -240,8 +260,26 @@ def score_case(case: Case, settings: StudySettings, mesh_path: Path,
     row["rms_gain_mm"] = best.rms_mm - e_plan.rms
     row["clearance_gain_mm"] = c_plan - c_std[0]
     row.update({"time_anatomy_s": t1 - t0, "time_plan_s": t2 - t1, "time_score_s": t3 - t2,
-                "window_start_mm": target.window.s_start, "window_end_mm": target.window.s_end})
+                "window_start_mm": target.window.s_start, "window_end_mm": target.window.s_end,
+                "window_rule": target.window.rule})
+    if settings.navigation is not None:
+        row.update(_navigation_columns(case, settings, target, plan))
+        row["time_navigation_s"] = time.perf_counter() - t3
     return row
+
+
+def _navigation_columns(case: Case, settings: StudySettings, target: Any, plan: Any
+                        ) -> dict[str, Any]:
+    from ._navigate import navigate_case  # noqa: PLC0415
+    from ._shapes import planned_study_tip  # noqa: PLC0415
+
+    tip = planned_study_tip(plan.commands, settings.calibration, "RMS-planned")
+    return navigate_case(target, tip, plan.global_roll_rad, case_id=case.case_id,
+                         seed=settings.seed, wire=settings.wire,
+                         calibration=settings.calibration, limits=settings.limits,
+                         mechanics=settings.mechanics, noise=settings.noise or ExecutionNoise(),
+                         design=settings.navigation,
+                         field_source="centerlines" if case.source == POPULATION else "mesh")
 
 
 def run_case(case: Case, settings: StudySettings, bundle: PatientBundle | None = None

@@ -191,18 +191,44 @@ def test_failed_case_recorded_with_its_error(tmp_path):
 
 
 def test_mesh_folder_cases(tmp_path):
+    from anatomy import load_vessel
     from anatomy.phantom import bundled_landmarks_path, bundled_mesh_path
     from cohort import mesh_cases
     from plancore import TipplanError
 
     (tmp_path / "cow.stl").symlink_to(bundled_mesh_path())
     (tmp_path / "cow.mrk.json").symlink_to(bundled_landmarks_path())
-    (tmp_path / "bare.stl").symlink_to(bundled_mesh_path())  # no landmarks: skipped
+    (tmp_path / "bare.stl").symlink_to(bundled_mesh_path())  # no landmarks: port paths
     cases = mesh_cases(tmp_path, None)
-    assert {c.patient_id for c in cases} == {"cow"}
+    assert {c.patient_id for c in cases} == {"cow", "bare"}
     assert "cow:ica_pcom" in {c.case_id for c in cases}
-    assert all(c.path.startswith("ica_") for c in cases)
-    assert [c.path for c in mesh_cases(tmp_path, ("ica_mca",))] == ["ica_mca"]
+    assert all(c.path.startswith("ica_") for c in cases if c.patient_id == "cow")
+    # without landmarks: from port 0 (the widest, the inlet) to every other port, widest
+    # first
+    ports = load_vessel(bundled_mesh_path()).ports
+    bare = [c.path for c in cases if c.patient_id == "bare"]
+    assert len(bare) == len(ports) - 1
+    radii = [next(p.radius for p in ports if f"port{p.index}" == c.split("_")[1])
+             for c in bare]
+    assert radii == sorted(radii, reverse=True)
+    assert all(c.landmarks is None for c in cases if c.patient_id == "bare")
+    assert [c.path for c in mesh_cases(tmp_path, None, max_paths=2)
+            if c.patient_id == "bare"] == bare[:2]
+    assert [c.path for c in mesh_cases(tmp_path, ("ica_mca",))
+            if c.patient_id == "cow"] == ["ica_mca"]
     (tmp_path / "empty").mkdir()
-    with pytest.raises(TipplanError, match="no mesh with a landmark file"):
+    with pytest.raises(TipplanError, match="no usable vessel mesh"):
         mesh_cases(tmp_path / "empty", None)
+
+
+def test_mesh_units_auto(tmp_path):
+    import trimesh
+
+    from cohort._study import mesh_units
+
+    box = trimesh.creation.box((0.02, 0.01, 0.01))  # 2 cm in metres
+    box.export(tmp_path / "m.stl")
+    trimesh.creation.box((20.0, 10.0, 10.0)).export(tmp_path / "mm.stl")
+    assert mesh_units(tmp_path / "m.stl", "auto") == "m"
+    assert mesh_units(tmp_path / "mm.stl", "auto") == "mm"
+    assert mesh_units(tmp_path / "m.stl", "cm") == "cm"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -16,13 +17,16 @@ from plancore import InvalidValueError, Wire
 
 from ._common import load_robot_setup
 
+SIDES = ("alternate", "both", "left", "right")
+
 NAME = "cohort"
-HELP = "cohort study: planned vs best standard tip (C/S/Angled/Hook/J/45/90) on Dask"
+HELP = "cohort study: planned vs standard and hand-shaped tips (navigation, RMS) on Dask"
 EXAMPLES = """\
-  plan-tip cohort --patients 200 --seed 1 --out study1        # local cluster, 2 workers
-  plan-tip cohort --patients 200 --seed 1 --out study1        # again: resumes, reports
-  plan-tip cohort --patients 20 --seed 1 --out s --scheduler tcp://10.0.0.5:8786
-  plan-tip cohort --meshes my_meshes/ --out real --paths ica_pcom,ica_mca"""
+  plan-tip cohort --patients 20 --seed 3 --navigate --out study   # the navigation study
+  plan-tip cohort --patients 20 --seed 3 --navigate --out study   # again: resumes, reports
+  plan-tip cohort --patients 200 --seed 1 --out study1        # shape (RMS) endpoint only
+  plan-tip cohort --patients 200 --seed 3 --navigate --out s --scheduler tcp://10.0.0.5:8786
+  plan-tip cohort --meshes my_meshes/ --units auto --navigate --out real"""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -32,8 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src.add_argument("--meshes", type=Path, metavar="DIR",
                      help="real meshes instead: every mesh in DIR with NAME.mrk.json or "
                           "NAME.landmarks.json beside it")
-    src.add_argument("--units", choices=("mm", "cm", "m"), default="mm",
-                     help="units of the --meshes files (default mm)")
+    src.add_argument("--units", choices=("mm", "cm", "m", "auto"), default="mm",
+                     help="units of the --meshes files (default mm; auto: metres when a "
+                          "mesh spans less than 1 unit, else mm)")
     src.add_argument("--paths", default=None, metavar="P1,P2",
                      help="named paths per patient (default for the population: ica_pcom,"
                           "ica_mca,ica_aca; for --meshes: ica to every other landmark)")
@@ -50,14 +55,36 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="run the failed cases of an earlier invocation again")
     run.add_argument("--no-lumen", action="store_true",
                      help="plan without the planner's lumen constraint")
-    run.add_argument("--lumen-margin", type=float, default=0.0, metavar="MM",
+    run.add_argument("--lumen-margin", type=float, default=None, metavar="MM",
                      help="clearance the planned wire keeps from the wall beyond its radius, "
-                          "mm (default 0)")
+                          "mm (default: the profile's, as plan-tip)")
     run.add_argument("--profile", type=Path, metavar="TOML",
                      help="robot profile: calibration and limits (default: the shipped one)")
     run.add_argument("--tip-length", type=float, default=20.0, metavar="MM",
                      help="shapeable tip length, mm (default 20)")
     run.add_argument("--no-report", action="store_true", help="skip cohort_report.md")
+    nav = p.add_argument_group("navigation endpoint (docs/cohort.md)")
+    nav.add_argument("--navigate", action="store_true",
+                     help="push every tip through the vessel from a guide catheter in the "
+                          "distal ICA (torque windows, success, wall force); without it only "
+                          "the shape (RMS, clearance) endpoint")
+    nav.add_argument("--sides", choices=SIDES, default=None,
+                     help="population: which side's paths (default: alternate, even "
+                          "patients left and odd right, with --navigate; else left)")
+    nav.add_argument("--nav-rolls", type=int, default=6, metavar="N",
+                     help="proximal rolls per executed tip (default 6, 60 deg apart)")
+    nav.add_argument("--nav-draws", type=int, default=1, metavar="N",
+                     help="executed (or hand-bent) wires per tip and case (default 1)")
+    nav.add_argument("--nav-screen-rolls", type=int, default=3, metavar="N",
+                     help="rolls per candidate when choosing a standard family's size "
+                          "(default 3)")
+    nav.add_argument("--nav-candidates", type=int, default=2, metavar="N",
+                     help="candidates per standard family pushed to choose its size "
+                          "(default 2)")
+    nav.add_argument("--real-meshes", default=None, metavar="DIR",
+                     help="with --navigate: the real meshes added to a population study for "
+                          "the report's real-anatomy section (default ../shared/data/meshes "
+                          "beside the repository when present; 'none' to skip)")
 
 
 def _paths(text: str | None) -> tuple[str, ...] | None:
@@ -88,23 +115,33 @@ def run(args: argparse.Namespace) -> int:
                                                          "ucx://", "ws://", "wss://")):
         raise InvalidValueError(f"--scheduler {args.scheduler!r} is not an address; give "
                                 "tcp://HOST:PORT")
-    if not (args.lumen_margin >= 0.0 and args.lumen_margin < 5.0):
+    if args.lumen_margin is not None and not 0.0 <= args.lumen_margin < 5.0:
         raise InvalidValueError(f"--lumen-margin {args.lumen_margin} is invalid; give 0 to 5 mm")
     profile, calibration, limits = load_robot_setup(args.profile)
+    margin = profile.clearance_margin_mm if args.lumen_margin is None else args.lumen_margin
+    design, noise = _navigation_design(args, cohort)
     settings = cohort.StudySettings(args.seed, calibration, limits,
                                     Wire(tip_length_mm=args.tip_length), profile.name,
-                                    profile.sha256, not args.no_lumen, args.lumen_margin)
+                                    profile.sha256, not args.no_lumen, margin,
+                                    navigation=design,
+                                    mechanics=profile.wire_mechanics() if design else None,
+                                    noise=noise)
     paths = _paths(args.paths)
+    sides = args.sides or ("alternate" if args.navigate else "left")
+    real = None
     if args.meshes is not None:
         cases = cohort.mesh_cases(args.meshes, paths, args.units)
         source = cohort.MESHES
     else:
-        cases = cohort.population_cases(args.patients, paths or cohort.DEFAULT_PATHS)
+        cases = cohort.population_cases(args.patients, paths or cohort.DEFAULT_PATHS, sides)
         source = cohort.POPULATION
+        real = _real_meshes(args)
+        if real is not None:
+            cases += cohort.mesh_cases(real, None, "auto", cohort.REAL_MESH_MAX_PATHS)
     args.out.mkdir(parents=True, exist_ok=True)
     resumed = cohort.check_manifest(args.out, cohort.manifest(
         settings, source, paths or (cohort.DEFAULT_PATHS if source == cohort.POPULATION
-                                    else None), args.meshes))
+                                    else None), args.meshes, sides, real))
     interrupted = False
     try:
         result = cohort.run_study(cases, settings, args.out, scheduler=args.scheduler,
@@ -129,9 +166,48 @@ def run(args: argparse.Namespace) -> int:
           f"{result.failed} failed")
     print(f"run      {result.wall_s:.1f} s on {result.workers} worker(s) ({result.scheduler}): "
           f"{result.cases_per_minute:.2f} cases/min")
+    cost = cohort.cost_per_case(args.out)
+    if cost:
+        print(f"cost     {cost}")
     print(f"results  {args.out / 'results.parquet'}, {args.out / 'results.csv'}")
     if not args.no_report:
         files = cohort.write_report(args.out, result)
         if files:
             print(f"report   {files['report']}")
     return 0
+
+
+def _navigation_design(args: argparse.Namespace, cohort):
+    """The navigation design and the robot's execution noise (the Table I fit), or Nones."""
+    if not args.navigate:
+        return None, None
+    for name in ("nav_rolls", "nav_draws", "nav_screen_rolls", "nav_candidates"):
+        value = getattr(args, name)
+        if not 1 <= value <= 72:
+            raise InvalidValueError(f"--{name.replace('_', '-')} {value} is out of range; "
+                                    "allowed 1 to 72")
+    design = cohort.NavigationDesign(rolls=args.nav_rolls, draws=args.nav_draws,
+                                     screen_rolls=args.nav_screen_rolls,
+                                     screen_candidates=args.nav_candidates)
+    noise = cohort.fitted_noise()
+    print(f"noise    Table I fit (seed 0, 1000 wires): pinch "
+          f"{math.degrees(noise.pinch_theta_sigma_rad):.2f} deg, roll "
+          f"{math.degrees(noise.roll_sigma_rad):.2f} deg, wire "
+          f"{math.degrees(noise.wire_theta_sigma_rad):.2f} deg (SD)")
+    return design, noise
+
+
+def _real_meshes(args: argparse.Namespace) -> Path | None:
+    """The real-mesh folder joining a population study (``--real-meshes``)."""
+    if args.real_meshes is not None:
+        if args.real_meshes.lower() == "none":
+            return None
+        folder = Path(args.real_meshes)
+        if not folder.is_dir():
+            raise InvalidValueError(f"--real-meshes {folder}: not a folder; give a folder of "
+                                    "vessel meshes or 'none'")
+        return folder
+    if not args.navigate:
+        return None
+    candidate = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "meshes"
+    return candidate if candidate.is_dir() else None
