@@ -4,6 +4,7 @@ One command::
 
     .venv/bin/python benchmarks/bench_cohort.py                  # 8 patients x 3 paths
     .venv/bin/python benchmarks/bench_cohort.py --patients 4     # quick
+    .venv/bin/python benchmarks/bench_cohort.py --patients 2 --navigate   # the study's cases
 
 Runs the same cohort (seed, patients, paths) twice through :func:`cohort.run_study` on a
 fresh local cluster each time: first with 1 worker process (the baseline), then with 2,
@@ -34,7 +35,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 def _table(out: Path) -> pd.DataFrame:
     df = pd.read_parquet(out / "results.parquet")
-    keep = [c for c in df.columns if not c.startswith(("time_", "host"))]
+    keep = [c for c in df.columns if not c.startswith(("time_", "host"))
+            and not c.endswith(("_cpu_s", "_wall_s"))]
     return df[keep].sort_values("case_id").reset_index(drop=True)
 
 
@@ -43,21 +45,33 @@ def main() -> int:
     p.add_argument("--patients", type=int, default=8)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--paths", default=",".join(cohort.DEFAULT_PATHS))
+    p.add_argument("--navigate", action="store_true",
+                   help="with the navigation endpoint (sides alternate, as the study)")
+    p.add_argument("--nav-rolls", type=int, default=cohort.NavigationDesign.rolls)
+    p.add_argument("--nav-screen-rolls", type=int,
+                   default=cohort.NavigationDesign.screen_rolls)
     args = p.parse_args()
     prof = robot.load_profile(None)
+    design = (cohort.NavigationDesign(rolls=args.nav_rolls, screen_rolls=args.nav_screen_rolls)
+              if args.navigate else None)
     settings = cohort.StudySettings(args.seed, prof.calibration(), prof.hardware_limits(),
-                                    Wire(), prof.name, prof.sha256)
+                                    Wire(), prof.name, prof.sha256,
+                                    lumen_margin_mm=prof.clearance_margin_mm,
+                                    navigation=design,
+                                    mechanics=prof.wire_mechanics() if design else None,
+                                    noise=cohort.fitted_noise() if design else None)
     paths = tuple(args.paths.split(","))
-    cases = cohort.population_cases(args.patients, paths)
+    sides = "alternate" if args.navigate else "left"
+    cases = cohort.population_cases(args.patients, paths, sides)
     rows, tables = [], []
     with tempfile.TemporaryDirectory(prefix="bench-cohort-") as tmp:
         for workers in (1, 2):
             out = Path(tmp) / f"w{workers}"
             out.mkdir()
             cohort.check_manifest(out, cohort.manifest(settings, cohort.POPULATION, paths,
-                                                       None))
+                                                       None, sides))
             run = cohort.run_study(cases, settings, out, workers=workers, progress=False)
-            rows.append(run.to_dict())
+            rows.append({**run.to_dict(), "cost_per_case": cohort.cost_per_case(out)})
             tables.append(_table(out))
             print(f"{workers} worker(s): {run.cases_run} cases in {run.wall_s:.1f} s, "
                   f"{run.cases_per_minute:.2f} cases/min, {run.failed} failed", flush=True)
@@ -73,9 +87,12 @@ def main() -> int:
     for r in rows:
         print(f"| {r['workers']} | {r['cases_run']} | {r['wall_s']:.1f} | "
               f"{r['cases_per_minute']:.2f} |")
+    for r in rows:
+        print(f"cost with {r['workers']} worker(s): {r['cost_per_case']}")
     print(f"\nspeed-up 2 workers / 1 worker: {speedup:.2f} (same table: {same}); "
           f"load average at the end {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     result = {"patients": args.patients, "seed": args.seed, "paths": list(paths),
+              "navigation": design.identity() if design else None,
               "runs": rows, "speedup_2_over_1": speedup, "same_table": same,
               "loadavg_1min_end": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     RESULTS.mkdir(exist_ok=True)

@@ -68,8 +68,9 @@ SELECTED_FAMILIES = (*ROBOT_FAMILIES, "J", "hand1", "hand2")
 # families whose candidates the navigation chooses among (the others: the screening model)
 SCREENED_FAMILIES = STANDARD_FAMILIES
 # hook for the navigation-planned tip (issue 19, ``--objective navigate``): a function
-# (target, scene, settings, rng) -> (CommandSequence, nominal roll rad) or None; when it is
-# None the ``navplan`` columns stay empty
+# (target, scene, calibration, limits, wire, rng) -> (CommandSequence, its torque rad) or
+# None; set it (on every worker) and the ``navplan`` columns are filled, otherwise they stay
+# empty
 NAVIGATION_PLANNER: Callable[..., Any] | None = None
 
 

@@ -203,6 +203,8 @@ WEAK_SOURCES: dict[str, str] = {
     "aca_takeoff_deg": "weak: a summary page (lifeboat.com), primary paper not confirmed",
     "pcom_diameter_hypoplastic_mm": "design choice below the 1 mm definition",
     "fetal_p1_fraction": "design choice",
+    "pcom_diameter_fetal_mm": "design choice: a fetal PComm drawn like a P1",
+    "acom_length_mm": "design choice: the published range widened for A1 asymmetry",
 }
 
 
