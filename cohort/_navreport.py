@@ -25,6 +25,7 @@ TIP_NAMES = {"planned": "RMS-planned (robot)", "navplan": "navigation-planned (r
 OUTCOME_NAMES = {"+": "success", "w": "wrong branch", "f": "force limit", "s": "stalled",
                  "b": "buckled", "l": "left vessel", "n": "not reached", "t": "timeout"}
 PATH_NAMES = {"pcom": "PComm", "mca": "MCA", "a1": "ACA (A1)", "aca": "ACA (A2)"}
+STANDARD_KEYS = ("C", "S", "Angled", "Hook", "J")
 
 
 def present_tips(df: Any) -> list[str]:
@@ -163,24 +164,32 @@ def reading(df: Any, n_rolls: int) -> list[str]:
 
 
 def _why(df: Any) -> list[str]:
+    """The data behind the reading: does the shape fit predict the navigation, and how did
+    the planned tip's runs fail."""
+    from scipy.stats import spearmanr  # noqa: PLC0415
+
     text = "".join(str(x) for x in df["nav_planned_outcomes"].dropna()).replace("|", "")
     fails = {OUTCOME_NAMES[m]: text.count(m) for m in OUTCOME_NAMES if m != "+"}
     total = sum(fails.values())
-    out = []
-    fit = df["nav_planned_fit_rms_mm"].median()
-    std_fit = df["nav_std_label"].notna().sum() and df[
-        [f"nav_{f}_fit_rms_mm" for f in ("C", "S", "Angled", "Hook", "J")
-         if f"nav_{f}_fit_rms_mm" in df]].min(axis=1).median()
-    out.append(f"**Why.** The planned tip matches the centerline window closely (median fit "
-               f"{fit:.2f} mm RMS, the best standard family's best candidate "
-               f"{float(std_fit):.2f} mm), but matching the centerline is not what takes a "
-               "wire into a branch: pushed from the catheter, the tip is bent by the wall "
-               "before it reaches the ostium, and it enters where its distal end points "
-               "then.")
+    tips = [k for k in present_tips(df) if f"nav_{k}_rms_mm" in df and k != "straight"]
+    rms = np.concatenate([df[f"nav_{k}_rms_mm"].to_numpy(float) for k in tips])
+    win = np.concatenate([df[f"nav_{k}_window"].to_numpy(float) for k in tips])
+    keep = ~(np.isnan(rms) | np.isnan(win))
+    std_rms = np.nanmedian([df[f"nav_{f}_rms_mm"].median() for f in STANDARD_KEYS
+                            if f"nav_{f}_rms_mm" in df])
+    out = [f"**Why.** The planned tip matches the centerline window closely (median shape "
+           f"RMS {df['nav_planned_rms_mm'].median():.2f} mm; the standard tips chosen by "
+           f"navigation {std_rms:.2f} mm)."]
+    if keep.sum() > 3 and np.ptp(win[keep]) > 0:
+        rho, pval = spearmanr(rms[keep], win[keep])
+        out.append(f"Across every tip and case ({int(keep.sum())} pairs) the shape RMS and "
+                   f"the torque window have a Spearman correlation of {rho:.2f} (p = "
+                   f"{_p(pval)}): a negative value would mean that a closer fit to the "
+                   "centerline goes with a wider window.")
     if total:
         parts = ", ".join(f"{k} {100 * v / total:.0f} %" for k, v in
                           sorted(fails.items(), key=lambda kv: -kv[1]) if v)
-        out.append(f"Of the planned tip's failed runs: {parts}.")
+        out.append(f"The planned tip's runs that did not enter ended as: {parts}.")
     if "nav_any_success" in df:
         k = int((df["nav_any_success"] >= 0.5).sum())
         p, lo, hi = wilson(k, len(df))

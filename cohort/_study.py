@@ -85,7 +85,7 @@ def _port_paths(mesh: Path, units: str, max_paths: int | None) -> list[str]:
 
 def mesh_cases(folder: Path, paths: tuple[str, ...] | None, units: str = "mm",
                max_paths: int | None = None) -> list[Case]:
-    """Every mesh in ``folder``.
+    """Every mesh in ``folder`` (one per name: ``NAME.stl`` before ``NAME.vtp``).
 
     Paths: ``paths`` when given; else, for a mesh with a landmark file beside it
     (``NAME.mrk.json`` or ``NAME.landmarks.json``), from the landmark ``ica`` (or the
@@ -105,7 +105,12 @@ def mesh_cases(folder: Path, paths: tuple[str, ...] | None, units: str = "mm",
         raise TipplanError(f"--meshes {folder}: not a folder; give a folder of vessel meshes "
                            "(NAME.mrk.json landmark files beside them are optional)")
     cases, skipped = [], []
-    for mesh in sorted(p for p in folder.iterdir() if p.suffix.lower() in MESH_SUFFIXES):
+    # one mesh per name: NAME.stl before NAME.vtp (the order of MESH_SUFFIXES)
+    found: dict[str, Path] = {}
+    for mesh in sorted((p for p in folder.iterdir() if p.suffix.lower() in MESH_SUFFIXES),
+                       key=lambda p: MESH_SUFFIXES.index(p.suffix.lower())):
+        found.setdefault(mesh.name[: -len(mesh.suffix)], mesh)
+    for mesh in (found[k] for k in sorted(found)):
         marks = _landmarks_beside(mesh)
         try:
             u = mesh_units(mesh, units)

@@ -199,8 +199,10 @@ def test_mesh_folder_cases(tmp_path):
     (tmp_path / "cow.stl").symlink_to(bundled_mesh_path())
     (tmp_path / "cow.mrk.json").symlink_to(bundled_landmarks_path())
     (tmp_path / "bare.stl").symlink_to(bundled_mesh_path())  # no landmarks: port paths
+    (tmp_path / "cow.vtp").symlink_to(bundled_mesh_path())  # same name: the .stl is used
     cases = mesh_cases(tmp_path, None)
     assert {c.patient_id for c in cases} == {"cow", "bare"}
+    assert len({c.case_id for c in cases}) == len(cases)  # cow.vtp adds no duplicates
     assert "cow:ica_pcom" in {c.case_id for c in cases}
     assert all(c.path.startswith("ica_") for c in cases if c.patient_id == "cow")
     # without landmarks: from port 0 (the widest, the inlet) to every other port, widest

@@ -39,6 +39,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src.add_argument("--units", choices=("mm", "cm", "m", "auto"), default="mm",
                      help="units of the --meshes files (default mm; auto: metres when a "
                           "mesh spans less than 1 unit, else mm)")
+    src.add_argument("--max-paths", type=int, default=None, metavar="N",
+                     help="--meshes: at most N paths per mesh (default all)")
     src.add_argument("--paths", default=None, metavar="P1,P2",
                      help="named paths per patient (default for the population: ica_pcom,"
                           "ica_mca,ica_aca; for --meshes: ica to every other landmark)")
@@ -130,7 +132,9 @@ def run(args: argparse.Namespace) -> int:
     sides = args.sides or ("alternate" if args.navigate else "left")
     real = None
     if args.meshes is not None:
-        cases = cohort.mesh_cases(args.meshes, paths, args.units)
+        if args.max_paths is not None and args.max_paths < 1:
+            raise InvalidValueError(f"--max-paths {args.max_paths} is invalid; give 1 or more")
+        cases = cohort.mesh_cases(args.meshes, paths, args.units, args.max_paths)
         source = cohort.MESHES
     else:
         cases = cohort.population_cases(args.patients, paths or cohort.DEFAULT_PATHS, sides)
