@@ -303,7 +303,9 @@ def run_case(case: Case, settings: StudySettings, bundle: PatientBundle | None =
                 mesh_path.write_bytes(bundle.stl)
                 mesh_path.with_suffix(".mrk.json").write_text(bundle.markups, encoding="utf-8")
             centerlines = None
-            if bundle is not None and bundle.centerlines_csv:
+            # the shared network is written in mm and read back in the mesh's units: a
+            # mesh in cm or m extracts its own per case
+            if bundle is not None and bundle.centerlines_csv and case.units == "mm":
                 centerlines = Path(tmp) / "centerlines.csv"
                 centerlines.write_text(bundle.centerlines_csv, encoding="utf-8")
             row.update(score_case(case, settings, mesh_path, centerlines))

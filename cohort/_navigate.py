@@ -114,9 +114,18 @@ class Sweep:
 
 
 def _push(scene: Any, points: np.ndarray, mech: Any, rolls: np.ndarray) -> list[Any]:
-    from navigation import push_run  # noqa: PLC0415
+    """One push run per roll; a run the simulation cannot finish (an exception) is an
+    ``error`` outcome with its message, so that the case keeps its other runs."""
+    from navigation import RunResult, push_run  # noqa: PLC0415
 
-    return [push_run(scene, points, mech, float(r)) for r in rolls]
+    out = []
+    for r in rolls:
+        try:
+            out.append(push_run(scene, points, mech, float(r)))
+        except Exception as exc:  # noqa: BLE001 - recorded as the run's outcome
+            out.append(RunResult("error", f"{type(exc).__name__}: {exc}", "", None, 0.0,
+                                 [float(r)], 0.0, 0.0, 0.0, []))
+    return out
 
 
 def _screen(scene: Any, mech: Any, candidates: list[tuple[Fit, StudyTip]],
@@ -162,7 +171,8 @@ def _arcs_text(rolls: np.ndarray, success: np.ndarray) -> str:
 
 
 _MARKS = {"success": "+", "wrong_branch": "w", "stalled": "s", "buckled": "b",
-          "force_limit": "f", "left_region": "l", "not_reached": "n", "timeout": "t"}
+          "force_limit": "f", "left_region": "l", "not_reached": "n", "timeout": "t",
+          "error": "e"}
 
 
 def sweep_columns(key: str, sw: Sweep, n_rolls: int) -> dict[str, Any]:
@@ -185,6 +195,7 @@ def sweep_columns(key: str, sw: Sweep, n_rolls: int) -> dict[str, Any]:
         f"nav_{key}_peak_tip_n": max(r.peak_tip_n for r in flat),
         f"nav_{key}_peak_tip_success_n": max(hit) if hit else math.nan,
         f"nav_{key}_cpu_s": sw.cpu_s,
+        f"nav_{key}_error": next((r.detail for r in flat if r.outcome == "error"), ""),
     }
 
 

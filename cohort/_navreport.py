@@ -23,7 +23,8 @@ TIP_NAMES = {"planned": "RMS-planned (robot)", "navplan": "navigation-planned (r
              "straight": "straight", "std": "best standard (chosen before)",
              "stdbest": "best standard (after the fact)"}
 OUTCOME_NAMES = {"+": "success", "w": "wrong branch", "f": "force limit", "s": "stalled",
-                 "b": "buckled", "l": "left vessel", "n": "not reached", "t": "timeout"}
+                 "b": "buckled", "l": "left vessel", "n": "not reached", "t": "timeout",
+                 "e": "simulation error"}
 PATH_NAMES = {"pcom": "PComm", "mca": "MCA", "a1": "ACA (A1)", "aca": "ACA (A2)"}
 STANDARD_KEYS = ("C", "S", "Angled", "Hook", "J")
 
