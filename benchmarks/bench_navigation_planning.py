@@ -21,8 +21,9 @@ from pathlib import Path
 
 import anatomy
 import robot
-from navigation._objective import choose_for_target, fitted_execution_noise
+from navigation._objective import choose_for_target
 from plancore import TipplanError
+from plancore.execution import TABLE_I_NOISE
 from plancore.planner import plan_tip
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     profile = robot.load_profile()
     mech = profile.wire_mechanics()
-    noise = fitted_execution_noise()
+    noise = TABLE_I_NOISE
     rows = []
     print(f"  {'mesh':<18} {'path':<16} {'RMS tip: win / robust / RMS':<30} "
           f"{'navigation tip: win / robust / RMS':<38} {'CPU s':>6} {'wall s':>7}")

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from plancore import Calibration, CommandSequence, HardwareLimits, Wire, predict_shape
-from plancore.execution import ExecutionNoise, execute
+from plancore.execution import TABLE_I_NOISE, ExecutionNoise, execute
 from plancore.mechanics import WireMechanics
 from plancore.shapes import helix_shape, paper_shape
 from plancore.standard_tips import PAPER_FAMILIES, best_torque
@@ -262,15 +262,6 @@ def _advice(chosen: Score, scene: NavigationScene, min_radius: float | None,
             "expected_entry_mm": round(entry, 1), "instructions": text}
 
 
-def fitted_execution_noise(seed: int = 0) -> ExecutionNoise:
-    """The open-loop execution noise fitted to the paper's Table I (as ``plan-tip bench``
-    fits it, with 200 simulated wires and a fixed seed)."""
-    from plancore.paper_validation import fit_execution_noise, paper_table_i  # noqa: PLC0415
-
-    return fit_execution_noise(paper_table_i(), rng=np.random.default_rng(seed),
-                               n_wires=200).noise
-
-
 def choose_for_target(target, plan, mechanics: WireMechanics, *, start=None,
                       field_source: str = "mesh", rolls: int = 12, seed: int = 0,
                       jobs: int | None = None,
@@ -293,6 +284,6 @@ def choose_for_target(target, plan, mechanics: WireMechanics, *, start=None,
     return choose_by_navigation(
         cands, screen_scene=shifted(cheap, back), full_scene=full,
         scene_factory=lambda d: shifted(cheap, back + d), calibration=plan.calibration,
-        mechanics=mechanics, noise=noise or fitted_execution_noise(), seed=seed,
+        mechanics=mechanics, noise=noise or TABLE_I_NOISE, seed=seed,
         rolls=rolls, jobs=jobs, min_lumen_radius_mm=float(beyond.min()) if len(beyond)
         else None)

@@ -38,7 +38,7 @@ def _refused(args: list[str], capsys) -> str:
     (["--patients", "1", "--scheduler", "tcp://127.0.0.1:70000"],
      "port '70000' is not a number in 1..65535"),
     (["--patients", "1", "--paths", "foo_bar"],
-     "unknown landmark 'foo' in --paths foo_bar; the virtual population has: aca,"),
+     "unknown landmark 'foo' in --paths foo_bar; the virtual population has: a1, a1-r, aca,"),
     (["--patients", "1", "--paths", "ica_port13"], "ports: port0..port12"),
     (["--patients", "1000000000"], "--patients 1000000000 is invalid; give 1 to 100,000"),
     (["--patients", "1", "--units", "m"], "--units is for --meshes files"),
