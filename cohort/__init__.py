@@ -9,7 +9,7 @@ figures. Only the CLI (``plan-tip cohort``) imports this package.
 """
 
 from ._cases import MESHES, POPULATION, Case, PatientBundle, StudySettings, run_case
-from ._navigate import NAVIGATION_PLANNER, TIP_KEYS, NavigationDesign
+from ._navigate import TIP_KEYS, NavigationDesign
 from ._report import cost_per_case, write_report
 from ._runner import (
     CONNECT_TIMEOUT_S,
@@ -36,7 +36,6 @@ __all__ = [
     "CONNECT_TIMEOUT_S",
     "DEFAULT_PATHS",
     "MESHES",
-    "NAVIGATION_PLANNER",
     "POPULATION",
     "REAL_MESH_MAX_PATHS",
     "SIDES",

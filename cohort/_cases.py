@@ -321,7 +321,8 @@ def _navigation_columns(case: Case, settings: StudySettings, target: Any, plan: 
                          calibration=settings.calibration, limits=settings.limits,
                          mechanics=settings.mechanics, noise=settings.execution_noise,
                          design=settings.navigation,
-                         field_source="centerlines" if case.source == POPULATION else "mesh")
+                         field_source="centerlines" if case.source == POPULATION else "mesh",
+                         plan=plan)
 
 
 def _scored(case: Case, settings: StudySettings, bundle: PatientBundle | None

@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 import time
 import zlib
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -67,11 +66,6 @@ TIP_KEYS = ("planned", "navplan", *ROBOT_FAMILIES, "J", "hand1", "hand2", "helix
 SELECTED_FAMILIES = (*ROBOT_FAMILIES, "J", "hand1", "hand2")
 # families whose candidates the navigation chooses among (the others: the screening model)
 SCREENED_FAMILIES = STANDARD_FAMILIES
-# hook for the navigation-planned tip (issue 19, ``--objective navigate``): a function
-# (target, scene, calibration, limits, wire, rng) -> (CommandSequence, its torque rad) or
-# None; set it (on every worker) and the ``navplan`` columns are filled, otherwise they stay
-# empty
-NAVIGATION_PLANNER: Callable[..., Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -83,6 +77,9 @@ class NavigationDesign:
     screen_rolls: int = 3
     screen_candidates: int = 2
     start: str = "catheter"
+    # the navigation-planned tip (``plan-tip --objective navigate``'s choice, screened at
+    # ``screen_rolls`` and checked at ``rolls`` rolls): about doubles a case's cost
+    navigation_planned: bool = False
 
     def identity(self) -> dict[str, Any]:
         return asdict(self)
@@ -202,10 +199,41 @@ def _candidates(family: str, fit: WindowFit, wire: Wire, calibration: Calibratio
     return two_bend_candidates(fit, wire.shaped_length_mm, k)
 
 
+def _navigation_planned(target: Any, scene: Any, plan: Any, mechanics: Any,
+                        noise: ExecutionNoise, design: NavigationDesign, field_source: str,
+                        seed: int, case_id: str) -> tuple[StudyTip, float]:
+    """The tip ``plan-tip --objective navigate`` would choose (the same library call, the
+    study's roll counts, no perturbation draws), and its torque: the candidate's roll
+    about the shaft plus the middle of its widest window (the RMS-optimal plan's torque
+    when nothing enters)."""
+    import navigation  # noqa: PLC0415
+    from navigation._objective import candidates, choose_by_navigation  # noqa: PLC0415
+
+    from ._shapes import planned_study_tip  # noqa: PLC0415
+
+    cheap = scene if field_source == "centerlines" else navigation.scene_from_target(
+        target, start=design.start, field_source="centerlines")
+    cands = candidates(plan.commands, plan.predicted_points_mm, plan.global_roll_rad,
+                       plan.errors.rms, target.base_frame_points, plan.wire,
+                       plan.calibration, plan.limits, plan.alternatives)
+    choice = choose_by_navigation(
+        cands, screen_scene=cheap, full_scene=scene, scene_factory=None,
+        calibration=plan.calibration, mechanics=mechanics, noise=noise,
+        seed=int(_rng(seed, case_id, "navplan").integers(0, 2**31)),
+        screen_rolls=design.screen_rolls, rolls=design.rolls, robust_draws=0, jobs=1)
+    best = choice.chosen
+    roll = best.candidate.nominal_roll_rad
+    if best.window is not None and best.window.best_roll_rad() is not None:
+        roll += best.window.best_roll_rad()
+    tip = planned_study_tip(best.candidate.commands, plan.calibration,
+                            f"navigation-planned: {best.candidate.name}", "navplan")
+    return tip, float(roll)
+
+
 def navigate_case(target: Any, planned: StudyTip, planned_roll_rad: float, *, case_id: str,
                   seed: int, wire: Wire, calibration: Calibration, limits: HardwareLimits,
                   mechanics: Any, noise: ExecutionNoise, design: NavigationDesign,
-                  field_source: str) -> dict[str, Any]:
+                  field_source: str, plan: Any = None) -> dict[str, Any]:
     """The navigation columns of one case (see the module docstring).
 
     Parameters
@@ -215,6 +243,8 @@ def navigate_case(target: Any, planned: StudyTip, planned_roll_rad: float, *, ca
     case_id, seed : fix every draw; wire, calibration, limits : what tips are made with;
     mechanics : plancore.mechanics.WireMechanics; noise : the robot's execution noise
     design : rolls, draws, screening; field_source : "centerlines" or "mesh"
+    plan : the case's plancore.planner.PlanResult (its runners-up are candidates of the
+        navigation-planned tip, ``design.navigation_planned``)
     """
     import navigation  # noqa: PLC0415
 
@@ -247,14 +277,12 @@ def navigate_case(target: Any, planned: StudyTip, planned_roll_rad: float, *, ca
     helix = helix_tip(wire, calibration)
     chosen["helix"] = (helix, fit(helix.points).torque_rad)
     chosen["straight"] = (straight_tip(wire.shaped_length_mm), 0.0)
-    if NAVIGATION_PLANNER is not None:
-        got = NAVIGATION_PLANNER(target, scene, calibration, limits, wire,
-                                 _rng(seed, case_id, "navplan-plan"))
-        if got is not None:
-            from ._shapes import planned_study_tip  # noqa: PLC0415
-
-            chosen["navplan"] = (planned_study_tip(got[0], calibration, "navigation-planned",
-                                                   "navplan"), float(got[1]))
+    if design.navigation_planned and plan is not None:
+        t3 = time.process_time()
+        chosen["navplan"] = _navigation_planned(target, scene, plan, mechanics, noise, design,
+                                                field_source, seed, case_id)
+        row["nav_navplan_name"] = chosen["navplan"][0].label
+        row["nav_time_navplan_cpu_s"] = time.process_time() - t3
     t2 = time.process_time()
     sweeps: dict[str, Sweep] = {}
     for key in TIP_KEYS:

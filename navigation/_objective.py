@@ -2,9 +2,10 @@
 
 :func:`choose_by_navigation` is what ``plan-tip --objective navigate`` calls:
 
-1. candidates the robot can shape: the RMS-optimal plan, the paper's helix family (roll
-   steps +-30 / +-45 / +-60 deg, 1 or 2 pinches) and the paper shapes C, S, Angled, Hook
-   at every pinch count;
+1. candidates the robot can shape: the RMS-optimal plan, its runners-up in the planner's
+   own count search (other count vectors close in RMS, on the hardware grid:
+   ``PlanResult.alternatives``), the paper's helix family (roll steps +-30 / +-45 / +-60
+   deg, 1 or 2 pinches) and the paper shapes C, S, Angled, Hook at every pinch count;
 2. a screen of all of them with the cheap model (the centerline-radius field, 1 mm steps,
    1 / 2 mm pieces, ``screen_rolls`` rolls) from the same insertion point;
 3. the best ``keep`` of the screen and the RMS-optimal plan through the full model (the
@@ -19,7 +20,9 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -101,12 +104,25 @@ class NavigationChoice:
 
 def candidates(rms_commands: CommandSequence, rms_points: np.ndarray, rms_roll_rad: float,
                rms_mm: float, target_base: np.ndarray, wire: Wire, calibration: Calibration,
-               limits: HardwareLimits) -> list[Candidate]:
-    """The RMS-optimal plan, the helix family and the paper shapes (robot-shapeable)."""
+               limits: HardwareLimits, alternatives: Sequence[Any] = ()) -> list[Candidate]:
+    """The RMS-optimal plan, its runners-up, the helix family and the paper shapes.
+
+    ``alternatives``: the planner's runners-up (``PlanResult.alternatives``: commands on
+    the hardware grid, their roll about the shaft and fit RMS), each its own candidate.
+    """
+    from plancore.kinematics import forward_points  # noqa: PLC0415
     from plancore.metrics import shape_errors  # noqa: PLC0415
 
     out = [Candidate("RMS-optimal plan", rms_commands, np.asarray(rms_points, float),
                      float(rms_roll_rad), float(rms_mm), "planner")]
+    theta = calibration.theta_per_pinch_rad
+    for i, alt in enumerate(alternatives, start=1):
+        cmd = alt.commands
+        pts = forward_points(np.array(cmd.rolls_rad), np.asarray(cmd.counts, float) * theta,
+                             np.array(cmd.feeds_mm))
+        out.append(Candidate(f"planner runner-up {i} (counts {' '.join(map(str, cmd.counts))})",
+                             cmd, pts, float(alt.global_roll_rad), float(alt.fit_rms_mm),
+                             "planner"))
     n, l = wire.n_segments, wire.segment_length_mm
     shapes: list[tuple[str, CommandSequence, str]] = []
     for step in HELIX_STEPS_DEG:
@@ -222,7 +238,7 @@ def choose_by_navigation(cands: list[Candidate], *, screen_scene: NavigationScen
     checked = [scores[i] for i in full]
     for sc in checked:
         best = sc.window.best_roll_rad()
-        if best is not None:
+        if best is not None and robust_draws > 0:
             sc.robust = robustness(scene_factory, sc.candidate,
                                    best + sc.candidate.nominal_roll_rad, calibration,
                                    mechanics, rng, robust_draws, jobs)
@@ -278,7 +294,7 @@ def choose_for_target(target, plan, mechanics: WireMechanics, *, start=None,
     cheap = scene_from_target(target, start=s0 - back, field_source="centerlines")
     cands = candidates(plan.commands, plan.predicted_points_mm, plan.global_roll_rad,
                        plan.errors.rms, target.base_frame_points, plan.wire,
-                       plan.calibration, plan.limits)
+                       plan.calibration, plan.limits, plan.alternatives)
     route = full.route
     beyond = route.path.radii[route.path.s > route.origin_s]
     return choose_by_navigation(

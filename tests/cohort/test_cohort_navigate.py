@@ -7,7 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -16,8 +15,9 @@ pytest.importorskip("distributed")
 
 ARGS = ["cohort", "--patients", "1", "--seed", "5", "--paths", "ica_mca", "--navigate",
         "--nav-rolls", "2", "--nav-screen-rolls", "1", "--nav-candidates", "1",
-        "--real-meshes", "none", "--workers", "1"]
-TIPS = ("planned", "C", "S", "Angled", "Hook", "J", "hand1", "hand2", "helix", "straight")
+        "--real-meshes", "none", "--workers", "1", "--nav-planned"]
+TIPS = ("planned", "navplan", "C", "S", "Angled", "Hook", "J", "hand1", "hand2", "helix",
+        "straight")
 
 
 @pytest.fixture(scope="module")
@@ -46,10 +46,11 @@ def test_every_tip_navigated(nav_run):
         assert r[f"nav_{k}_peak_contact_n"] >= r[f"nav_{k}_peak_tip_n"] >= 0.0, k
     # the straight wire: one run stands for both rolls
     assert r["nav_straight_outcomes"][0] == r["nav_straight_outcomes"][1]
-    # the navigation-planned tip waits for its planner (the hook is empty)
-    assert "nav_navplan_success" not in df or np.isnan(r["nav_navplan_success"])
-    # runs: 5 standard families x 1 candidate x 1 roll, then 9 tips x 2 rolls + 1 straight
-    assert r["nav_runs"] == 5 + 9 * 2 + 1
+    # the navigation-planned tip: plan-tip --objective navigate's choice, by name
+    assert r["nav_navplan_name"].startswith("navigation-planned: ")
+    assert r["nav_time_navplan_cpu_s"] > 0
+    # runs: 5 standard families x 1 candidate x 1 roll, then 10 tips x 2 rolls + 1 straight
+    assert r["nav_runs"] == 5 + 10 * 2 + 1
     # the best standard tip was chosen before the evaluation: most screening successes,
     # then the better fit
     fams = ["C", "S", "Angled", "Hook", "J"]

@@ -92,6 +92,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     nav.add_argument("--nav-candidates", type=int, default=2, metavar="N",
                      help="candidates per standard family pushed to choose its size "
                           "(default 2)")
+    nav.add_argument("--nav-planned", action="store_true",
+                     help="also the navigation-planned tip (plan-tip --objective navigate's "
+                          "choice among the plan, its runners-up, the helix family and the "
+                          "paper shapes); about doubles the cost per case")
     nav.add_argument("--real-meshes", default=None, metavar="DIR",
                      help="with --navigate: the real meshes added to a population study for "
                           "the report's real-anatomy section (default ../shared/data/meshes "
@@ -225,6 +229,9 @@ def _navigation_design(args: argparse.Namespace, cohort, noise):
     """The navigation design (None without ``--navigate``); prints the execution noise
     robot-shaped tips are navigated with."""
     if not args.navigate:
+        if args.nav_planned:
+            raise InvalidValueError("--nav-planned is part of the navigation endpoint; add "
+                                    "--navigate")
         return None
     for name in ("nav_rolls", "nav_draws", "nav_screen_rolls", "nav_candidates"):
         value = getattr(args, name)
@@ -233,7 +240,8 @@ def _navigation_design(args: argparse.Namespace, cohort, noise):
                                     "allowed 1 to 72")
     design = cohort.NavigationDesign(rolls=args.nav_rolls, draws=args.nav_draws,
                                      screen_rolls=args.nav_screen_rolls,
-                                     screen_candidates=args.nav_candidates)
+                                     screen_candidates=args.nav_candidates,
+                                     navigation_planned=args.nav_planned)
     print(f"noise    the profile's execution noise (default the Table I fit): pinch "
           f"{math.degrees(noise.pinch_theta_sigma_rad):.2f} deg, roll "
           f"{math.degrees(noise.roll_sigma_rad):.2f} deg, wire "
