@@ -12,6 +12,7 @@ from navigation._objective import (
     SCREEN_SETTINGS,
     Candidate,
     _sweep,
+    candidates,
     choose_by_navigation,
 )
 from navigation._scene import shifted
@@ -80,3 +81,27 @@ def test_the_cheap_screen_ranks_tips_as_the_full_model_does(y):
     full = fractions(None, {})
     assert list(np.argsort(-cheap, kind="stable")) == list(np.argsort(-full, kind="stable"))
     assert np.abs(cheap - full).max() <= 1 / 6 + 1e-9
+
+
+def test_the_planners_runners_up_are_candidates_as_the_robot_makes_them():
+    from plancore import HardwareLimits, Wire
+    from plancore.planner._alternatives import Alternative
+
+    wire, limits = Wire(), HardwareLimits(max_pinches=4)
+    plan = _cand("plan", [0, 0, 0, 0, 0, 0, 0, 1, 1, 1])
+    alt_cmd = CommandSequence(np.full(10, 0.3), np.array([0, 0, 0, 0, 0, 0, 1, 1, 1, 0]),
+                              np.full(10, 2.0))
+    alt = Alternative(alt_cmd, 0.7, np.zeros((11, 3)), 0.42)
+    cands = candidates(plan.commands, plan.points, 0.1, 0.05, plan.points, wire, CAL, limits,
+                       (alt,))
+    assert [c.name for c in cands[:2]] == [
+        "RMS-optimal plan", "planner runner-up 1 (counts 0 0 0 0 0 0 1 1 1 0)"]
+    runner = cands[1]
+    assert runner.nominal_roll_rad == 0.7 and runner.rms_mm == 0.42
+    assert runner.commands is alt_cmd
+    # its shape is the paper's forward model of its commands (what the robot bends)
+    np.testing.assert_allclose(runner.points, predict_shape(alt_cmd, CAL), atol=1e-9)
+    # then the helix family and the paper shapes at every pinch count, all shapeable
+    assert {c.source for c in cands[2:]} == {"helix", "C", "S", "Angled", "Hook"}
+    for c in cands:
+        c.commands.check_limits(limits)
