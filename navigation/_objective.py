@@ -7,7 +7,9 @@
    ``PlanResult.alternatives``), the paper's helix family (roll steps +-30 / +-45 / +-60
    deg, 1 or 2 pinches) and the paper shapes C, S, Angled, Hook at every pinch count;
 2. a screen of all of them with the cheap model (the centerline-radius field, 1 mm steps,
-   1 / 2 mm pieces, ``screen_rolls`` rolls) from the same insertion point;
+   1 / 2 mm pieces) from the same insertion point, in two stages: every candidate at
+   every other one of ``screen_rolls`` rolls, then the RMS-optimal plan and the best
+   :data:`SCREEN_FINALISTS` at the rest;
 3. the best ``keep`` of the screen and the RMS-optimal plan through the full model (the
    mesh field, 0.5 mm steps, ``rolls`` rolls), each roll with its own seeded execution of
    the commands under the profile's execution noise (the tip as the robot makes it);
@@ -41,6 +43,8 @@ from ._sweep import TorqueWindow, default_jobs, run_many
 SCREEN_SETTINGS = SimSettings(step_mm=1.0, newton=NewtonSettings(tol_n_mm=5e-3))
 SCREEN_PIECES = {"tip_piece_mm": 1.0, "shaft_piece_mm": 2.0}
 HELIX_STEPS_DEG = (45.0, -45.0, 30.0, -30.0, 60.0, -60.0)
+# candidates screened at every screen roll (the rest at every other one)
+SCREEN_FINALISTS = 4
 
 
 @dataclass(frozen=True)
@@ -199,6 +203,29 @@ def _unit_perp(frame: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.cos(a) * frame[:, 0] + np.sin(a) * frame[:, 1]
 
 
+@dataclass
+class _ScreenRuns:
+    success: list[np.ndarray]  # per candidate, per roll: entered the target
+    cpu_s: float
+
+
+def _screen(scene: NavigationScene, cands: list[Candidate], rolls: np.ndarray,
+            mech: WireMechanics, jobs: int) -> _ScreenRuns:
+    """Every candidate at every roll with the cheap model."""
+    pairs = [(c, r) for c in cands for r in rolls]
+    runs = _sweep(scene, [c.points for c, _ in pairs], np.array([r for _, r in pairs]),
+                  mech, SCREEN_SETTINGS, SCREEN_PIECES, jobs)
+    k = len(rolls)
+    return _ScreenRuns([np.array([r.success for r in runs[i * k:(i + 1) * k]], float)
+                        for i in range(len(cands))], sum(r.cpu_s for r in runs))
+
+
+def _ranked(success: list[np.ndarray], cands: list[Candidate]) -> list[int]:
+    """Candidates by screen fraction, then RMS."""
+    return sorted(range(len(cands)), key=lambda i: (-float(np.mean(success[i])),
+                                                    cands[i].rms_mm))
+
+
 def choose_by_navigation(cands: list[Candidate], *, screen_scene: NavigationScene,
                          full_scene: NavigationScene, scene_factory, calibration: Calibration,
                          mechanics: WireMechanics, noise: ExecutionNoise, seed: int = 0,
@@ -211,16 +238,24 @@ def choose_by_navigation(cands: list[Candidate], *, screen_scene: NavigationScen
     t0 = (time.process_time(), time.perf_counter())
     jobs = default_jobs() if jobs is None else jobs
     rng = np.random.default_rng(seed)
+    # two stages: every candidate at every other screen roll, then the finalists (the
+    # RMS-optimal plan and the best few) at the rest too; the others keep the fraction of
+    # the first half (35 candidates at 8 rolls: 160 cheap runs instead of 280)
     s_rolls = np.arange(screen_rolls) * (2 * np.pi / screen_rolls)
-    pairs = [(c, r) for c in cands for r in s_rolls]
-    runs = _sweep(screen_scene, [c.points for c, _ in pairs], np.array([r for _, r in pairs]),
-                  mechanics, SCREEN_SETTINGS, SCREEN_PIECES, jobs)
-    cpu = sum(r.cpu_s for r in runs)
-    scores = []
-    for i, c in enumerate(cands):
-        mine = runs[i * screen_rolls:(i + 1) * screen_rolls]
-        scores.append(Score(c, float(np.mean([r.success for r in mine]))))
-    order = sorted(range(len(scores)), key=lambda i: (-scores[i].screen_fraction,
+    first, second = s_rolls[0::2], s_rolls[1::2]
+    fractions = _screen(screen_scene, cands, first, mechanics, jobs)
+    cpu = fractions.cpu_s
+    order = _ranked(fractions.success, cands)
+    finalists = [0] + [i for i in order if i != 0][:SCREEN_FINALISTS + keep - 1]
+    if len(second):
+        more = _screen(screen_scene, [cands[i] for i in finalists], second, mechanics, jobs)
+        cpu += more.cpu_s
+        for k, i in enumerate(finalists):
+            fractions.success[i] = np.concatenate([fractions.success[i], more.success[k]])
+    scores = [Score(c, float(np.mean(fractions.success[i]))) for i, c in enumerate(cands)]
+    final = set(finalists)
+    order = sorted(range(len(scores)), key=lambda i: (i not in final,
+                                                      -scores[i].screen_fraction,
                                                       scores[i].candidate.rms_mm))
     full = [0] + [i for i in order if i != 0][:keep]
     f_rolls = np.arange(rolls) * (2 * np.pi / rolls)
