@@ -27,9 +27,9 @@ prints the tables and writes ``benchmarks/results/bench_planner.json``. Sections
    with an independent forward model (this file's own chain, exactly 2 mm feeds, the
    target resampled every 2 mm of its own length, the best rotation about +z) against
    reference.json's best known RMS. ``--nominal``: the planner's best fit, which is what the
-   best known plans are; without it (``--cli-robust``) plan-tip picks, among its candidate
-   plans, the one the simulated wires execute best, whose model fit may be a little worse
-   by design.
+   best known plans are (and plan-tip's default for a point target); with ``--cli-robust``
+   section 7 passes ``--robust``: among its candidate plans the one the simulated wires
+   execute best, whose model fit may be worse by design.
 """
 
 from __future__ import annotations
@@ -423,8 +423,8 @@ def cli_reference_section(folder: Path, names: list[str] | None = None, *,
         for name in tqdm(names, desc="reference set (CLI)", file=sys.stderr, leave=False):
             out = Path(tmp) / name
             cmd = [sys.executable, "-m", "tipplan_cli.main", "--target",
-                   str(folder / f"{name}.csv"), *CLI_ARGS, *(["--nominal"] if nominal else []),
-                   "--out", str(out)]
+                   str(folder / f"{name}.csv"), *CLI_ARGS,
+                   *(["--nominal"] if nominal else ["--robust"]), "--out", str(out)]
             t0 = time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=repo,
                                   check=False)
@@ -462,7 +462,7 @@ def cli_reference_summary(rows: list[dict], nominal: bool = True) -> dict:
 
 def cli_reference_report(rows: list[dict], s: dict) -> str:
     parts = ["\n7. reference set through the CLI: plan-tip --target pNN.csv "
-             + " ".join(CLI_ARGS) + (" --nominal" if s.get("nominal", True) else "")
+             + " ".join(CLI_ARGS) + (" --nominal" if s.get("nominal", True) else " --robust")
              + "; re-evaluated independently with exactly 2 mm feeds "
              "(RMS over the joints after the best rotation about +z, mm)"]
     parts.append(_fmt_table(
@@ -609,7 +609,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cli-only", action="store_true",
                     help="only section 7")
     ap.add_argument("--cli-robust", action="store_true",
-                    help="section 7 without --nominal: plan-tip's default robust choice")
+                    help="section 7 with --robust (the robust choice) instead of --nominal")
     args = ap.parse_args(argv)
     if args.cli_only:
         return _cli_main(args)

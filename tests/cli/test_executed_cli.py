@@ -1,4 +1,5 @@
-"""``plan-tip``: every plan carries its executed result; robust by default, ``--nominal``."""
+"""``plan-tip``: every plan carries its executed result; robust by default against a
+vessel, the best fit by default for a point target, ``--robust`` and ``--nominal``."""
 
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ def _plan(tmp_path, name, target_csv, *extra):
 
 
 def test_plan_json_carries_the_executed_result(tmp_path, target_csv, capsys):
-    doc = _plan(tmp_path, "robust", target_csv)
+    doc = _plan(tmp_path, "robust", target_csv, "--robust")
     text = capsys.readouterr().out
     ex = doc["executed"]
     assert ex["samples"] == 200 and ex["choice"]["mode"] == "robust"
@@ -43,10 +44,10 @@ def test_plan_json_carries_the_executed_result(tmp_path, target_csv, capsys):
     assert len(ex["choice"]["candidates"]) >= 2
     assert "executed open loop" in text and "--closed-loop" in text
     # the same command again: the same numbers (seeded)
-    again = _plan(tmp_path, "again", target_csv)["executed"]
+    again = _plan(tmp_path, "again", target_csv, "--robust")["executed"]
     for key in ("rms_mean_mm", "rms_p95_mm", "tip_error_mean_mm", "max_error_mean_mm"):
         assert again[key] == ex[key]
-    other = _plan(tmp_path, "seed1", target_csv, "--seed", "1")["executed"]
+    other = _plan(tmp_path, "seed1", target_csv, "--robust", "--seed", "1")["executed"]
     assert other["rms_mean_mm"] != ex["rms_mean_mm"]
 
 
@@ -67,6 +68,23 @@ def test_nominal_gives_the_planners_best_fit(tmp_path, target_csv):
                       free_feeds=True)
     assert tuple(doc["commands"]["counts"]) == direct.counts
     np.testing.assert_allclose(doc["commands"]["rolls_rad"], direct.rolls_rad, atol=1e-12)
+
+
+def test_a_point_target_keeps_the_best_fit_by_default(tmp_path, target_csv):
+    # no wall to keep off: the default is the planner's best fit, still with its executed
+    # result; --robust chooses among the runners-up by the executed RMS
+    doc = _plan(tmp_path, "default", target_csv, "--samples", "50")
+    nominal = _plan(tmp_path, "nominal2", target_csv, "--nominal", "--samples", "50")
+    assert doc["executed"]["choice"]["mode"] == "nominal"
+    assert doc["commands"] == nominal["commands"]
+
+
+def test_nominal_and_robust_exclude_each_other(tmp_path, target_csv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--target", str(target_csv), "--out", str(tmp_path / "x"), "--nominal",
+              "--robust"])
+    assert exc.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("value", ["0", "-3", "1000001"])

@@ -127,9 +127,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     pl.add_argument("--samples", type=int, default=DEFAULT_SAMPLES, metavar="N",
                     help="simulated wires of the executed result (open loop under the "
                          f"profile's execution noise; default {DEFAULT_SAMPLES})")
-    pl.add_argument("--nominal", action="store_true",
-                    help="keep the planner's best fit; default: of the candidate plans the "
-                         "one the simulated wires execute best (robust planning)")
+    choice = pl.add_mutually_exclusive_group()
+    choice.add_argument("--nominal", action="store_true",
+                        help="keep the planner's best fit (the default for a --target point "
+                             "file, which has no wall)")
+    choice.add_argument("--robust", action="store_true",
+                        help="of the candidate plans the one the simulated wires execute "
+                             "best (the default against a vessel: fewer wires touching the "
+                             "wall; for a --target file: the lower expected RMS)")
     pl.add_argument("--force", action="store_true",
                     help="compile (and send) a plan whose calibration or limits differ from "
                          "the profile's")
@@ -153,6 +158,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="with --send: do not ask before the first bend (scripts)")
     add_navigation_arguments(p)
 
+
+
+def _robust_choice(args: argparse.Namespace) -> bool:
+    """Robust planning by default against a vessel, where the executed wire can touch the
+    wall; a point target has no wall, and trading the model fit for a lower expected RMS
+    there rests on the noise model alone (its roll scatter is the least certain term,
+    ``plancore.execution.TABLE_I_NOISE``): the planner's best fit unless ``--robust``."""
+    if args.nominal:
+        return False
+    return bool(args.robust) or args.target is None
 
 def _setup(args: argparse.Namespace) -> tuple:
     """Profile, calibration and limits, with the command line's what-if overrides."""
@@ -230,7 +245,7 @@ def result_from_args(args: argparse.Namespace, base_points_mm: np.ndarray | None
     options = {"segment_length_mm": layout.segment_length_mm, "exact": args.exact,
                "rng": np.random.default_rng(args.seed), "effort": args.effort,
                "executed": ExecutedOptions(samples=args.samples, seed=args.seed,
-                                           robust=not args.nominal)}
+                                           robust=_robust_choice(args))}
     if args.path is not None and not args.path.strip():
         raise InvalidValueError("--path is empty; give a path name such as ica_pcom or "
                                 "port0_port3 ('plan-tip ports --vessel MESH' lists the ports), "
