@@ -493,10 +493,13 @@ def labelmap_cases(work: Path, rng: np.random.Generator, add) -> None:
 
 
 def _mca_plan(work: Path) -> dict:
-    """A real plan: plan-tip --path ica_mca on the phantom (free feeds, lumen, fit check)."""
+    """A real plan: plan-tip --path ica_mca --nominal on the phantom (free feeds, lumen, fit
+    check; the best fit, whose document holds every stage of its feeds: a robust
+    runner-up carries only its own)."""
     out = work / "mca"
     r = subprocess.run([sys.executable, "-m", "tipplan_cli.main", "--path", "ica_mca",
-                        "--out", str(out), "--no-report"], capture_output=True, text=True,
+                        "--out", str(out), "--no-report", "--nominal"], capture_output=True,
+                       text=True,
                        timeout=600)
     if r.returncode not in (0, 3):
         raise RuntimeError(f"planning ica_mca failed: {r.stderr[-500:]}")
@@ -1150,14 +1153,15 @@ def run_link_case(fn, deadline_s: float = CASE_DEADLINE_S) -> tuple[str, str]:
 
 # -- main -------------------------------------------------------------------------------
 
-def run(seed: int, n_plan: int) -> dict:
+def run(seed: int, n_plan: int, kinds: tuple[str, ...] = KINDS) -> dict:
     rng = np.random.default_rng(seed)
     rows: dict[str, Counter] = {k: Counter() for k in KINDS}
     details: list[dict] = []
     worst_s = 0.0
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        cases = build_cli_cases(work, rng, n_plan)
+        # every case is built (the seeded draws stay the same), only ``kinds`` run
+        cases = [c for c in build_cli_cases(work, rng, n_plan) if c["kind"] in kinds]
         runner = Runner()
         try:
             for i, case in enumerate(cases):
@@ -1183,7 +1187,7 @@ def run(seed: int, n_plan: int) -> dict:
             runner.close()
             for listener in SILENT:
                 listener.close()
-        for name, fn in link_cases(work):
+        for name, fn in link_cases(work) if "link" in kinds else ():
             t0 = time.perf_counter()
             verdict, info = run_link_case(fn)
             dt = time.perf_counter() - t0
@@ -1223,11 +1227,19 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=9)
     ap.add_argument("--quick", action="store_true", help="fewer random plan edits")
+    ap.add_argument("--kinds", default=",".join(KINDS), metavar="K1,K2",
+                    help=f"the kinds to run (default all: {','.join(KINDS)})")
     args = ap.parse_args()
-    r = run(args.seed, n_plan=30 if args.quick else 60)
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    unknown = sorted(set(kinds) - set(KINDS))
+    if unknown or not kinds:
+        ap.error(f"--kinds: unknown {', '.join(unknown) or '(empty)'}; give some of "
+                 f"{', '.join(KINDS)}")
+    r = run(args.seed, n_plan=30 if args.quick else 60, kinds=kinds)
     print_table(r)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    out = RESULTS / "bench_robustness.json"
+    out = RESULTS / ("bench_robustness.json" if kinds == KINDS
+                     else f"bench_robustness_{'_'.join(kinds)}.json")
     from plancore.fileio import write_atomic
 
     write_atomic(out, json.dumps(r, indent=1) + "\n")
