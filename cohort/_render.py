@@ -47,7 +47,7 @@ def render_patients(seed: int, cases: Any, path: Path, max_patients: int = 3) ->
     ids = sorted(pop["patient_index"].unique())[:max_patients]
     if not ids:
         return None
-    fig = new_figure((5.0 * len(ids), 5.6))
+    fig = new_figure((5.0 * len(ids), 5.6), layout=None)
     for k, idx in enumerate(ids):
         ax = fig.add_subplot(1, len(ids), k + 1, projection="3d")
         _patient, mesh = sample_patient(seed, int(idx))
@@ -76,6 +76,8 @@ def render_patients(seed: int, cases: Any, path: Path, max_patients: int = 3) ->
         title = (f"{rows['patient_id'].iloc[0]} ({side}): siphon "
                  f"{_patient.row()[pre + 'siphon']}, PComm {_patient.row()[pre + 'pcom_variant']}")
         ax.set_title(title + "\n" + "\n".join(_result_text(rows)), fontsize=7)
+    # the panel titles are five lines: keep them clear of the figure's own title
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.80, wspace=0.02)
     fig.suptitle("Three patients of the study (o: the planned tip enters at its torque, "
-                 "x: it does not; % = torque window)", fontsize=9)
+                 "x: it does not; % = torque window)", fontsize=9, y=0.995)
     return save_png(fig, path)
