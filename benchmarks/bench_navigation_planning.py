@@ -7,9 +7,11 @@ tip (``plan-tip``'s defaults), then choose by navigation (``--objective navigate
 same library call) and print, per path: the torque window and the success probability
 under perturbation of the RMS-optimal tip and of the navigation-chosen one, the RMS of
 both, and the planning time (CPU and wall). Writes
-``benchmarks/results/bench_navigation_planning.json``.
+``benchmarks/results/bench_navigation_planning.json`` (``_tree.json`` with ``--tree-only``).
 
-    python benchmarks/bench_navigation_planning.py [--paths ica_pcom,ica-r_pcom-r] [--no-tree]
+    python benchmarks/bench_navigation_planning.py [--paths ica_pcom,ica-r_pcom-r]
+    python benchmarks/bench_navigation_planning.py --no-tree      # the phantom's 12 paths
+    python benchmarks/bench_navigation_planning.py --tree-only    # the tree's 8 outlets
 """
 
 from __future__ import annotations
@@ -29,14 +31,15 @@ from plancore.planner import plan_tip
 ROOT = Path(__file__).resolve().parents[1]
 TREE = ROOT.parent / "shared" / "data" / "meshes" / "cerebral_ica_tree.stl"
 SAME_SIDE = ("ica_pcom", "ica_mca", "ica_aca", "ica_pca", "ica_ophthalmic", "ica_acha")
-OUT = ROOT / "benchmarks" / "results" / "bench_navigation_planning.json"
+RESULTS = ROOT / "benchmarks" / "results"
 
 
 def _cases(args) -> list[tuple[str, Path | None, str]]:
     if args.paths:
         return [("phantom", None, p) for p in args.paths.split(",")]
-    cases = [("phantom", None, p) for p in SAME_SIDE]
-    cases += [("phantom", None, p.replace("ica_", "ica-r_") + "-r") for p in SAME_SIDE]
+    cases = [] if args.tree_only else [("phantom", None, p) for p in SAME_SIDE]
+    if not args.tree_only:
+        cases += [("phantom", None, p.replace("ica_", "ica-r_") + "-r") for p in SAME_SIDE]
     if TREE.is_file() and not args.no_tree:
         cases += [("cerebral_ica_tree", TREE, f"port0_port{k}") for k in range(1, 9)]
     return cases
@@ -46,8 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--paths", default=None)
     ap.add_argument("--no-tree", action="store_true")
+    ap.add_argument("--tree-only", action="store_true",
+                    help="only the 8 outlets of cerebral_ica_tree.stl")
     ap.add_argument("--rolls", type=int, default=12)
     args = ap.parse_args(argv)
+    out = RESULTS / ("bench_navigation_planning_tree.json" if args.tree_only
+                     else "bench_navigation_planning.json")
     profile = robot.load_profile()
     mech = profile.wire_mechanics()
     noise = TABLE_I_NOISE
@@ -82,14 +89,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {mesh_name:<18} {path:<16} {cell(r):<30} {n['name'][:14]:<14} "
               f"{cell(n):<23} {row['cpu_s']:6.0f} {row['wall_s']:7.0f}"
               + ("" if row["advice"].get("feasible") else f"  ({row['advice']['why']})"))
-        OUT.parent.mkdir(parents=True, exist_ok=True)
-        OUT.write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
     ok = [r for r in rows if "error" not in r]
     wider = sum(r["navigation_tip"]["success_rate"] > r["rms_tip"]["success_rate"] for r in ok)
     not_less = sum(r["navigation_tip"]["success_rate"] >= r["rms_tip"]["success_rate"]
                    for r in ok)
     print(f"\nnavigation window >= RMS window on {not_less} of {len(ok)} paths, wider on "
-          f"{wider}; wrote {OUT}")
+          f"{wider}; wrote {out}")
     return 0
 
 
